@@ -1,0 +1,38 @@
+"""The one console command, ``clipswarm``, dispatching to subcommands owned by the packages.
+
+Each subcommand is a ``main(argv) -> int`` function in its package; it is imported only when
+that subcommand runs, so ``clipswarm sitl --help`` never imports torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+
+#: subcommand -> (module, function, one-line help). Owned by the packages named in the module path.
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "shape": ("planner.cli", "shape_main", "search the CLIP-scored formation of one word"),
+}
+
+
+def _usage() -> str:
+    width = max(len(name) for name in COMMANDS)
+    lines = ["usage: clipswarm COMMAND [options]   (clipswarm COMMAND --help for its options)", "", "commands:"]
+    lines += [f"  {name:<{width}}  {help_}" for name, (_, _, help_) in COMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``clipswarm``; returns the process exit code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if args else 2
+    name, rest = args[0], args[1:]
+    if name not in COMMANDS:
+        print(f"clipswarm: unknown command {name!r}; choose from {', '.join(COMMANDS)}", file=sys.stderr)
+        return 2
+    module, func, _ = COMMANDS[name]
+    entry = getattr(importlib.import_module(module), func)
+    return int(entry(rest))

@@ -1,0 +1,1 @@
+"""Ground station: flies show files over MAVLink (imports shows, never planner or torch)."""

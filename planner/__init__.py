@@ -1,0 +1,1 @@
+"""Planner: words to CLIP-scored formations (the CLIPSwarm paper) and formations to shows."""

@@ -1,0 +1,1 @@
+"""Show files: the versioned show model, validation, safety checks and exporters (imports nothing of ours)."""
