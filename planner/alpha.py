@@ -1,0 +1,191 @@
+"""α-shapes of formations (Edelsbrunner): the contour drawn over the robots.
+
+A Delaunay triangle is kept when its circumradius R satisfies ``R * α <= 1``. α = 0 keeps every
+triangle, so the shape is the convex hull; a larger α drops the large triangles and carves the
+shape concave. α is in units of 1 / (side of the unit square the formation lives in).
+
+``alpha_limit(points)`` is the paper's α_f: the largest α whose shape is still one simple polygon
+(one boundary loop, no holes) with every robot on or inside it. Beyond it the shape splits,
+grows holes or loses robots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import Delaunay, QhullError
+
+
+@dataclass(frozen=True)
+class Triangulation:
+    """Delaunay triangles of a formation with their circumradii.
+
+    ``simplices``: (T, 3) int, counter-clockwise; ``radii``: (T,) float64;
+    ``vertex_of``: (M,) int, the Delaunay vertex standing for each point (itself, or the
+    vertex it coincides with when points are duplicated).
+    """
+
+    points: np.ndarray
+    simplices: np.ndarray
+    radii: np.ndarray
+    vertex_of: np.ndarray
+
+
+def triangulate(points: np.ndarray) -> Triangulation | None:
+    """Delaunay triangulation of ``points`` (M, 2); ``None`` when they span no area."""
+    pts = np.asarray(points, dtype=np.float64)
+    if len(pts) < 3:
+        return None
+    try:
+        tri = Delaunay(pts)
+    except QhullError:
+        return None
+    simp = tri.simplices.astype(np.int64)
+    a, b, c = pts[simp[:, 0]], pts[simp[:, 1]], pts[simp[:, 2]]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    keep = np.abs(cross) > 1e-12
+    if not keep.any():
+        return None
+    simp, a, b, c, cross = simp[keep], a[keep], b[keep], c[keep], cross[keep]
+    cw = cross < 0
+    simp[cw] = simp[cw][:, [0, 2, 1]]
+    la = np.hypot(*(b - c).T)
+    lb = np.hypot(*(c - a).T)
+    lc = np.hypot(*(a - b).T)
+    radii = la * lb * lc / (2.0 * np.abs(cross))
+    vertex_of = np.arange(len(pts))
+    if len(tri.coplanar):
+        vertex_of[tri.coplanar[:, 0]] = tri.coplanar[:, 2]
+    return Triangulation(pts, simp, radii, vertex_of)
+
+
+def kept_triangles(tri: Triangulation, alpha: float) -> np.ndarray:
+    """Simplices (K, 3) kept at ``alpha``."""
+    if alpha <= 0:
+        return tri.simplices
+    return tri.simplices[tri.radii * alpha <= 1.0]
+
+
+def boundary_loops(simplices: np.ndarray) -> list[np.ndarray]:
+    """Closed boundary loops of a set of CCW triangles, as vertex-index arrays (not repeated at the end).
+
+    Outer boundaries come out counter-clockwise, holes clockwise.
+    """
+    if len(simplices) == 0:
+        return []
+    edges = np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [2, 0]]])
+    n = int(simplices.max()) + 1
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    boundary = edges[np.bincount(key, minlength=n * n)[key] == 1]  # an edge of one triangle only
+    nexts: dict[int, list[int]] = {}
+    for s, e in boundary.tolist():
+        nexts.setdefault(s, []).append(e)
+    loops = []
+    while nexts:
+        start = next(iter(nexts))
+        loop = [start]
+        cur = start
+        while True:
+            targets = nexts[cur]
+            nxt = targets.pop()
+            if not targets:
+                del nexts[cur]
+            if nxt == start:
+                break
+            loop.append(nxt)
+            cur = nxt
+        loops.append(np.asarray(loop, dtype=np.int64))
+    return loops
+
+
+def signed_area(ring: np.ndarray) -> float:
+    """Shoelace area of a closed ring (K, 2); positive when counter-clockwise."""
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(x[:-1] @ y[1:] - y[:-1] @ x[1:] + x[-1] * y[0] - y[-1] * x[0])
+
+
+def _simple_polygon(tri: Triangulation, simplices: np.ndarray) -> np.ndarray | None:
+    """The single boundary loop of ``simplices`` when they form one simple polygon holding every point."""
+    if len(simplices) == 0:
+        return None
+    covered = np.zeros(len(tri.points), dtype=bool)
+    covered[simplices.ravel()] = True
+    if not covered[tri.vertex_of].all():
+        return None
+    loops = boundary_loops(simplices)
+    if len(loops) != 1:
+        return None
+    loop = loops[0]
+    if len(np.unique(loop)) != len(loop):  # a vertex visited twice: two lobes touching at a point
+        return None
+    return loop
+
+
+def alpha_limit(points: np.ndarray) -> float:
+    """α_f of a formation (M, 2): the largest α whose α-shape is one simple polygon holding every point.
+
+    At least 1 / (largest circumradius), the last α that still keeps the convex hull; 0.0 when the
+    points span no area.
+    """
+    tri = triangulate(points)
+    if tri is None:
+        return 0.0
+    order = np.argsort(-tri.radii, kind="stable")
+    best = 1.0 / tri.radii[order[0]]  # every triangle kept: the convex hull
+    # Drop triangles from the largest circumradius down; coverage only shrinks, so stop once a point is lost.
+    for k in range(1, len(order)):
+        kept = tri.simplices[order[k:]]
+        covered = np.zeros(len(tri.points), dtype=bool)
+        covered[kept.ravel()] = True
+        if not covered[tri.vertex_of].all():
+            break
+        if tri.radii[order[k]] == tri.radii[order[k - 1]]:
+            continue  # ties are removed together at this α
+        if _simple_polygon(tri, kept) is not None:
+            best = 1.0 / tri.radii[order[k]]
+    return best
+
+
+def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Outer rings and hole rings (each (K, 2) float64) of the α-shape of ``points`` at ``alpha``."""
+    tri = triangulate(points)
+    if tri is None:
+        return [], []
+    outers, holes = [], []
+    for loop in boundary_loops(kept_triangles(tri, alpha)):
+        ring = tri.points[loop]
+        (outers if signed_area(ring) > 0 else holes).append(ring)
+    return outers, holes
+
+
+def contour_ring(points: np.ndarray, alpha: float) -> np.ndarray | None:
+    """The contour used for post-processing: the outline (K, 2), CCW, of the α-shape at ``alpha``.
+
+    When ``alpha`` is past α_f (the shape splits or loses robots), the shape at α_f is used, so the
+    contour always holds every robot. ``None`` when the points span no area.
+    """
+    tri = triangulate(points)
+    if tri is None:
+        return None
+    loop = _simple_polygon(tri, kept_triangles(tri, alpha))
+    if loop is None:
+        loop = _simple_polygon(tri, kept_triangles(tri, alpha_limit(points)))
+    if loop is None:  # cannot happen: α = 0 is the convex hull, always simple
+        loop = boundary_loops(tri.simplices)[0]
+    return tri.points[loop]
+
+
+def alpha_shape(points: np.ndarray, alpha: float):  # -> shapely geometry
+    """The α-shape as a shapely (Multi)Polygon (empty when the points span no area)."""
+    from shapely.geometry import MultiPolygon, Point, Polygon
+
+    outers, holes = alpha_shape_rings(points, alpha)
+    polys = []
+    for outer in outers:
+        shell = Polygon(outer)
+        inner = [h for h in holes if shell.contains(Point(h.mean(axis=0)))]
+        polys.append(Polygon(outer, inner))
+    if not polys:
+        return Polygon()
+    return polys[0] if len(polys) == 1 else MultiPolygon(polys)

@@ -1,0 +1,70 @@
+"""Formations to images: the α-shape filled with the word's colour on white (the paper's I_{f,α}).
+
+Rendering is batched and cheap next to the scorer: one Delaunay triangulation per formation, its
+boundary chained into rings, and one PIL polygon fill per ring, straight at the scorer's size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from planner.alpha import alpha_shape_rings
+
+WHITE = (255, 255, 255)
+
+
+@dataclass(frozen=True)
+class Canvas:
+    """How the unit square (x right, y up) maps onto a square image of ``size_px`` pixels.
+
+    ``margin``: the fraction of the side left blank on each border.
+    """
+
+    size_px: int
+    margin: float = 0.06
+
+    def to_pixels(self, points: np.ndarray) -> np.ndarray:
+        """Unit-square points (..., 2) to pixel coordinates (..., 2) (y pointing down)."""
+        span = self.size_px * (1.0 - 2.0 * self.margin)
+        px = self.size_px * self.margin + points[..., 0] * span
+        py = self.size_px * self.margin + (1.0 - points[..., 1]) * span
+        return np.stack([px, py], axis=-1)
+
+
+def render_formation(points: np.ndarray, alpha: float, rgb: tuple[int, int, int], size: int) -> np.ndarray:
+    """One formation (M, 2) as an image (size, size, 3) uint8."""
+    canvas = Canvas(size)
+    img = Image.new("RGB", (size, size), WHITE)
+    draw = ImageDraw.Draw(img)
+    outers, holes = alpha_shape_rings(points, alpha)
+    for ring in outers:
+        draw.polygon([tuple(p) for p in canvas.to_pixels(ring).tolist()], fill=tuple(rgb))
+    for ring in holes:
+        draw.polygon([tuple(p) for p in canvas.to_pixels(ring).tolist()], fill=WHITE)
+    return np.asarray(img)
+
+
+def render_formations(
+    points: np.ndarray, alphas: np.ndarray, rgb: np.ndarray | tuple[int, int, int], size: int
+) -> np.ndarray:
+    """A batch of formations as images.
+
+    ``points``: (B, M, 2) float, unit square, x right / y up; ``alphas``: (B,) float;
+    ``rgb``: (3,) or (B, 3) uint8 fill colours. Returns (B, size, size, 3) uint8 on white.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
+    colours = np.broadcast_to(np.asarray(rgb, dtype=np.uint8), (len(points), 3))
+    out = np.empty((len(points), size, size, 3), dtype=np.uint8)
+    for i in range(len(points)):
+        out[i] = render_formation(points[i], float(alphas[i]), tuple(int(c) for c in colours[i]), size)
+    return out
+
+
+def solid_colour_images(rgbs: np.ndarray, size: int) -> np.ndarray:
+    """Images (C, size, size, 3) uint8 with every pixel of one colour each (the paper's colour set 𝒞)."""
+    rgbs = np.asarray(rgbs, dtype=np.uint8)
+    return np.broadcast_to(rgbs[:, None, None, :], (len(rgbs), size, size, 3)).copy()

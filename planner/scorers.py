@@ -1,0 +1,239 @@
+"""Scorers: CLIP models that embed texts and images; similarity is the cosine of the two.
+
+Every scorer is an open_clip model built by open_clip's own ``create_model_and_transforms``.
+Scorers are looked up by spec string in a registry of prefixes::
+
+    openclip:ViT-B-32/openai          an open_clip architecture with a pretrained tag (the paper's setting)
+    openclip:ViT-B-32/path/to/ckpt.pt an architecture with a local checkpoint file
+    openclip:ViT-B-32/random          random weights (speed benchmarks only)
+    openclip:local-dir:/path/folder   a self-contained open_clip folder (config + weights)
+
+Other packages add prefixes with :func:`register_scorer` (the embedded model does).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import urllib.parse
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
+
+ScorerFactory = Callable[[str], "Scorer"]
+
+_REGISTRY: dict[str, tuple[ScorerFactory, str]] = {}
+
+
+def register_scorer(prefix: str, factory: ScorerFactory, help_: str = "") -> None:
+    """Register ``factory(rest_of_spec) -> Scorer`` for specs ``prefix`` or ``prefix:...``.
+
+    Raises ``ScorerError`` if the prefix is already taken (duplicates are bugs, never overrides).
+    """
+    if prefix in _REGISTRY:
+        raise ScorerError(f"scorer prefix {prefix!r} is already registered")
+    _REGISTRY[prefix] = (factory, help_)
+
+
+def list_scorers() -> dict[str, str]:
+    """Registered scorer prefixes and their one-line help."""
+    _load_plugins()
+    return {prefix: help_ for prefix, (_, help_) in _REGISTRY.items()}
+
+
+def create_scorer(spec: str, device: str | None = None) -> Scorer:
+    """Build the scorer named by ``spec`` (see the module docstring); ``device`` defaults to CUDA if present."""
+    _load_plugins()
+    prefix, _, rest = spec.partition(":")
+    if not spec or prefix not in _REGISTRY:
+        known = ", ".join(sorted(_REGISTRY))
+        raise UnknownScorer(f"unknown scorer {spec!r}; known prefixes: {known}")
+    scorer = _REGISTRY[prefix][0](rest)
+    if device is not None:
+        scorer.to(device)
+    return scorer
+
+
+def _load_plugins() -> None:
+    """Import the modules that register scorers of their own (the embedded model), if present."""
+    import importlib.util
+
+    if importlib.util.find_spec("planner.embedded") is not None:
+        import planner.embedded  # noqa: F401  (registers on import)
+
+
+@dataclass
+class Scorer:
+    """An open_clip model with its tokenizer and image normalisation.
+
+    ``encode_images`` takes rendered images as uint8 arrays (B, H, W, 3) at ``image_size`` and
+    normalises them in one batched tensor operation (no per-image PIL transforms).
+    """
+
+    id: str
+    model: Any
+    tokenizer: Any
+    image_size: int
+    mean: tuple[float, float, float]
+    std: tuple[float, float, float]
+    batch_size: int = 256
+    device: str = "cpu"
+    _text_cache: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def to(self, device: str) -> Scorer:
+        """Move the model to ``device`` (``cpu`` or ``cuda``)."""
+        self.model.to(device)
+        self.device = device
+        return self
+
+    def encode_texts(self, texts: Sequence[str]) -> np.ndarray:
+        """Unit-norm text embeddings, (T, D) float32; each distinct text is encoded once."""
+        import torch
+
+        missing = [t for t in dict.fromkeys(texts) if t not in self._text_cache]
+        if missing:
+            with torch.inference_mode():
+                tokens = self.tokenizer(missing).to(self.device)
+                emb = self.model.encode_text(tokens).float()
+                emb = torch.nn.functional.normalize(emb, dim=-1).cpu().numpy()
+            self._text_cache.update(zip(missing, emb, strict=True))
+        return np.stack([self._text_cache[t] for t in texts])
+
+    def encode_images(self, images: np.ndarray) -> np.ndarray:
+        """Unit-norm image embeddings, (B, D) float32, of uint8 images (B, image_size, image_size, 3)."""
+        import torch
+
+        if images.ndim != 4 or images.shape[1:] != (self.image_size, self.image_size, 3):
+            raise ScorerError(
+                f"images must be (B, {self.image_size}, {self.image_size}, 3), got {tuple(images.shape)}"
+            )
+        mean = torch.tensor(self.mean, device=self.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.std, device=self.device).view(1, 3, 1, 1)
+        out = []
+        with torch.inference_mode():
+            for start in range(0, len(images), self.batch_size):
+                chunk = torch.from_numpy(np.ascontiguousarray(images[start : start + self.batch_size]))
+                x = chunk.to(self.device).permute(0, 3, 1, 2).float().div_(255.0)
+                x = (x - mean) / std
+                emb = self.model.encode_image(x).float()
+                out.append(torch.nn.functional.normalize(emb, dim=-1).cpu().numpy())
+        if not out:
+            return np.zeros((0, self.embed_dim), dtype=np.float32)
+        return np.concatenate(out)
+
+    @property
+    def embed_dim(self) -> int:
+        """Dimension of the joint embedding space."""
+        return int(self.encode_texts([""]).shape[1])
+
+    def similarity(self, text: str, images: np.ndarray) -> np.ndarray:
+        """Cosine similarity (B,) float64 of one text with each image."""
+        t = self.encode_texts([text])[0]
+        return (self.encode_images(images) @ t).astype(np.float64)
+
+
+def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None) -> Scorer:
+    """Build a :class:`Scorer` through ``open_clip.create_model_and_transforms`` (the one loading path)."""
+    from planner.torchcompat import import_open_clip
+
+    open_clip = import_open_clip()
+    if pretrained is not None and not Path(pretrained).exists():
+        _check_weights_reachable(open_clip, model_name, pretrained)
+    try:
+        model, _, preprocess = open_clip.create_model_and_transforms(model_name, pretrained=pretrained)
+    except RuntimeError as exc:
+        if "download" in str(exc).lower() or "offline" in str(exc).lower():
+            raise WeightsUnavailable(_weights_hint(model_name, pretrained)) from exc
+        raise ScorerError(f"cannot build open_clip model {model_name!r}: {exc}") from exc
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        raise ScorerError(f"cannot build open_clip model {model_name!r}: {exc}") from exc
+    model.eval()
+    mean, std = _normalisation(preprocess)
+    size = model.visual.image_size
+    size = int(size[0] if isinstance(size, (tuple, list)) else size)
+    scorer = Scorer(
+        id=spec_id,
+        model=model,
+        tokenizer=open_clip.get_tokenizer(model_name),
+        image_size=size,
+        mean=mean,
+        std=std,
+    )
+    import torch
+
+    return scorer.to("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _normalisation(preprocess: Any) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Mean and std of the Normalize step in an open_clip preprocess pipeline."""
+    for step in getattr(preprocess, "transforms", []):
+        if type(step).__name__ == "Normalize":
+            return tuple(float(v) for v in step.mean), tuple(float(v) for v in step.std)  # type: ignore[return-value]
+    raise ScorerError("the model's preprocess has no Normalize step")
+
+
+def _weights_hint(model_name: str, pretrained: str) -> str:
+    return (
+        f"weights {model_name}/{pretrained} are not cached and cannot be downloaded here; run once on a machine "
+        f"with internet (open_clip caches them), or pass a local checkpoint: openclip:{model_name}/PATH"
+    )
+
+
+def _check_weights_reachable(open_clip: Any, model_name: str, tag: str) -> None:
+    """Fail at once (instead of ~50 s of hub retries) when weights are neither cached nor reachable."""
+    cfg = open_clip.get_pretrained_cfg(model_name, tag)
+    if not cfg:
+        tags = ", ".join(open_clip.list_pretrained_tags_by_model(model_name)) or "none"
+        raise ScorerError(f"no pretrained tag {tag!r} for {model_name!r} (known tags: {tags}; or give a checkpoint path)")
+    if cfg.get("hf_hub"):
+        from huggingface_hub import constants, try_to_load_from_cache
+
+        repo_id = cfg["hf_hub"].rstrip("/")
+        for filename in ("open_clip_model.safetensors", "open_clip_pytorch_model.bin"):
+            if isinstance(try_to_load_from_cache(repo_id, filename), str):
+                return
+        host = urllib.parse.urlparse(constants.ENDPOINT).hostname or ""
+    else:
+        host = urllib.parse.urlparse(cfg.get("url", "")).hostname or ""
+        cache = Path(os.path.expanduser("~/.cache/clip")) / os.path.basename(cfg.get("url", ""))
+        if cache.is_file():
+            return
+    if os.environ.get("HF_HUB_OFFLINE", "0").lower() in ("1", "true", "yes") or not _reachable(host):
+        raise WeightsUnavailable(_weights_hint(model_name, tag))
+
+
+def _reachable(host: str, timeout_s: float = 3.0) -> bool:
+    """True when a TCP connection to ``host``:443 opens within ``timeout_s``."""
+    if not host:
+        return False
+    try:
+        with socket.create_connection((host, 443), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def _openclip_factory(rest: str) -> Scorer:
+    """``openclip:ARCH/PRETRAINED`` or ``openclip:local-dir:/folder``."""
+    spec_id = f"openclip:{rest}"
+    if rest.startswith("local-dir:"):
+        folder = rest.removeprefix("local-dir:")
+        if not (Path(folder) / "open_clip_config.json").is_file():
+            raise ScorerError(f"{folder!r} is not an open_clip model folder (no open_clip_config.json)")
+        return scorer_from_open_clip(spec_id, rest, None)
+    arch, sep, pretrained = rest.partition("/")
+    if not arch or not sep or not pretrained:
+        raise UnknownScorer(f"scorer spec {spec_id!r} must be openclip:ARCH/PRETRAINED (e.g. openclip:ViT-B-32/openai)")
+    from planner.torchcompat import import_open_clip
+
+    if arch not in import_open_clip().list_models():
+        raise UnknownScorer(f"open_clip has no architecture {arch!r}")
+    return scorer_from_open_clip(spec_id, arch, None if pretrained == "random" else pretrained)
+
+
+register_scorer("openclip", _openclip_factory, "any open_clip model: openclip:ARCH/TAG|PATH|random or openclip:local-dir:DIR")
