@@ -1,0 +1,215 @@
+"""The CLIPSwarm formation search (paper §III-B): exploration–exploitation over formations.
+
+F^0 = random formations ∪ the 5 predefined shapes with p noisy variants, all at one constant α.
+F^{k+1} = the best b ∪ variations of the best (subd, one, contour, α) ∪ fresh random formations.
+Every formation is rendered as its filled α-shape and scored by an objective (CLIP similarity).
+
+The core works on arrays: a population is ``points`` (N, M, 2) in the unit square and
+``alphas`` (N,). The objective maps a population to scores (N,); the search never knows it is CLIP.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from planner.alpha import alpha_limit, contour_ring
+from planner.contour import resample_closed
+from planner.errors import InvalidInput
+
+#: objective(points (N, M, 2), alphas (N,)) -> scores (N,), higher is better.
+Objective = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Settings of the formation search; defaults are the paper's budget."""
+
+    drones: int = field(default=30, metadata={"help": "M, robots per formation"})
+    population: int = field(default=500, metadata={"help": "N, formations per iteration"})
+    iterations: int = field(default=15, metadata={"help": "iterations (the first evaluates the initialisation pool)"})
+    n_best: int = field(default=50, metadata={"help": "b, best formations kept and varied each iteration"})
+    shape_variants: int = field(default=9, metadata={"help": "p, noisy variants of each predefined shape in F^0"})
+    one_variants: int = field(default=2, metadata={"help": "'one' variations per best formation (one robot moved)"})
+    init_alpha: float = field(default=0.0, metadata={"help": "constant alpha of F^0 and random formations (0 = convex hull)"})
+    shape_noise: float = field(default=0.02, metadata={"help": "std of the noise on predefined-shape variants"})
+    subd_noise: float = field(default=0.04, metadata={"help": "half-width of the uniform moves in a 'subd' half"})
+    one_noise: float = field(default=0.15, metadata={"help": "half-width of the uniform move of the 'one' robot"})
+    contour_noise: float = field(default=0.008, metadata={"help": "std of the noise after moving robots onto the contour"})
+
+    def validate(self) -> None:
+        """Raise ``InvalidInput`` naming the first setting that cannot work."""
+        if self.drones < 3:
+            raise InvalidInput(f"--drones must be at least 3 (a shape needs an area), got {self.drones}")
+        if self.population < 1 or self.iterations < 1:
+            raise InvalidInput("--population and --iterations must be at least 1")
+        if not 1 <= self.n_best <= self.population:
+            raise InvalidInput(f"--n-best must be in 1..population ({self.population}), got {self.n_best}")
+        for f in fields(self):
+            if isinstance(getattr(self, f.name), (int, float)) and getattr(self, f.name) < 0:
+                raise InvalidInput(f"--{f.name.replace('_', '-')} must not be negative")
+
+    def to_dict(self) -> dict:
+        """Plain dict of every setting (stored beside results, part of the cache key)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One iteration: best and mean score, and the best formation so far."""
+
+    iteration: int
+    best: float
+    mean: float
+    best_points: np.ndarray  # (M, 2)
+    best_alpha: float
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    """What the search found, with the initialisation pool and one record per iteration."""
+
+    points: np.ndarray  # (M, 2) best formation
+    alpha: float
+    score: float
+    history: tuple[IterationRecord, ...]
+    init_points: np.ndarray  # (N, M, 2) the initialisation pool
+    init_alphas: np.ndarray  # (N,)
+    init_predefined: int  # the first entries of the pool are the predefined shapes and their variants
+    evaluations: int
+
+
+# --- formations -----------------------------------------------------------------------------------
+
+#: Outline vertices (CCW) of the paper's 5 predefined shapes, in the unit square.
+PREDEFINED_SHAPES: dict[str, np.ndarray] = {
+    "rhombus": np.array([[0.5, 0.1], [0.9, 0.5], [0.5, 0.9], [0.1, 0.5]]),
+    "triangle": np.array([[0.1, 0.15], [0.9, 0.15], [0.5, 0.85]]),
+    "inverted_triangle": np.array([[0.5, 0.15], [0.9, 0.85], [0.1, 0.85]]),
+    "hexagon": np.column_stack(
+        [0.5 + 0.4 * np.cos(np.arange(6) * np.pi / 3), 0.5 + 0.4 * np.sin(np.arange(6) * np.pi / 3)]
+    ),
+    "square": np.array([[0.15, 0.15], [0.85, 0.15], [0.85, 0.85], [0.15, 0.85]]),
+}
+
+
+def random_formations(rng: np.random.Generator, n: int, m: int) -> np.ndarray:
+    """``n`` formations of ``m`` robots drawn uniformly in the unit square: (n, m, 2)."""
+    return rng.uniform(0.0, 1.0, size=(n, m, 2))
+
+
+def predefined_formations(rng: np.random.Generator, m: int, variants: int, noise: float) -> np.ndarray:
+    """The 5 predefined shapes (m robots evenly on each outline), each followed by ``variants`` noisy copies."""
+    out = []
+    for outline in PREDEFINED_SHAPES.values():
+        clean = resample_closed(outline, m, start=0)
+        out.append(clean)
+        out.extend(np.clip(clean + rng.normal(0.0, noise, size=clean.shape), 0.0, 1.0) for _ in range(variants))
+    return np.asarray(out)
+
+
+def initial_pool(rng: np.random.Generator, cfg: SearchConfig) -> tuple[np.ndarray, np.ndarray, int]:
+    """F^0 = F_Δ ∪ F_rnd with one constant α: (points (N, M, 2), alphas (N,), len(F_Δ))."""
+    shapes = predefined_formations(rng, cfg.drones, cfg.shape_variants, cfg.shape_noise)[: cfg.population]
+    rnd = random_formations(rng, cfg.population - len(shapes), cfg.drones)
+    points = np.concatenate([shapes, rnd])
+    return points, np.full(len(points), cfg.init_alpha), len(shapes)
+
+
+# --- variations of the best (exploitation) --------------------------------------------------------
+
+#: The four halves of the map used by 'subd': (axis, keep points above 0.5?).
+HALVES = ((1, True), (1, False), (0, False), (0, True))  # top, bottom, left, right
+
+
+def vary_subd(rng: np.random.Generator, f: np.ndarray, noise: float) -> np.ndarray:
+    """Four variants (4, M, 2): in each half (top, bottom, left, right) the robots there move uniformly."""
+    out = np.repeat(f[None], 4, axis=0)
+    for k, (axis, upper) in enumerate(HALVES):
+        inside = f[:, axis] >= 0.5 if upper else f[:, axis] < 0.5
+        out[k, inside] += rng.uniform(-noise, noise, size=(int(inside.sum()), 2))
+    return np.clip(out, 0.0, 1.0)
+
+
+def vary_one(rng: np.random.Generator, f: np.ndarray, count: int, noise: float) -> np.ndarray:
+    """``count`` variants (count, M, 2), each moving one randomly chosen robot."""
+    out = np.repeat(f[None], count, axis=0)
+    robots = rng.integers(0, len(f), size=count)
+    out[np.arange(count), robots] += rng.uniform(-noise, noise, size=(count, 2))
+    return np.clip(out, 0.0, 1.0)
+
+
+def vary_contour(rng: np.random.Generator, f: np.ndarray, alpha: float, noise: float) -> np.ndarray:
+    """All robots moved evenly onto the formation's α-shape outline, plus a little noise: (M, 2)."""
+    ring = contour_ring(f, alpha)
+    if ring is None:
+        return f.copy()
+    moved = resample_closed(ring, len(f))
+    return np.clip(moved + rng.normal(0.0, noise, size=moved.shape), 0.0, 1.0)
+
+
+def next_population(
+    rng: np.random.Generator, points: np.ndarray, alphas: np.ndarray, scores: np.ndarray, cfg: SearchConfig
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """F^{k+1} from F^k and its scores.
+
+    Returns (points (N, M, 2), alphas (N,), b): the first b entries are the kept best, whose
+    scores are already known.
+    """
+    order = np.argsort(-scores, kind="stable")[: cfg.n_best]
+    best_p, best_a = points[order], alphas[order]
+    new_p, new_a = [best_p], [best_a]
+    for f, a in zip(best_p, best_a, strict=True):
+        subd = vary_subd(rng, f, cfg.subd_noise)
+        one = vary_one(rng, f, cfg.one_variants, cfg.one_noise)
+        contour = vary_contour(rng, f, a, cfg.contour_noise)[None]
+        new_p += [subd, one, contour, f[None]]
+        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([alpha_limit(f)])]
+    kept_p = np.concatenate(new_p)[: cfg.population]
+    kept_a = np.concatenate(new_a)[: cfg.population]
+    fresh = cfg.population - len(kept_p)
+    points = np.concatenate([kept_p, random_formations(rng, fresh, cfg.drones)])
+    alphas = np.concatenate([kept_a, np.full(fresh, cfg.init_alpha)])
+    return points, alphas, len(order)
+
+
+def run_search(
+    objective: Objective,
+    cfg: SearchConfig,
+    seed: int,
+    progress: Callable[[IterationRecord], None] | None = None,
+) -> SearchOutcome:
+    """Maximise ``objective`` over formations; exactly repeatable for a seed (given a deterministic objective)."""
+    cfg.validate()
+    rng = np.random.default_rng(seed)
+    points, alphas, n_predefined = initial_pool(rng, cfg)
+    init_points, init_alphas = points.copy(), alphas.copy()
+    scores = np.asarray(objective(points, alphas), dtype=np.float64)
+    evaluations = len(points)
+    history: list[IterationRecord] = []
+    for k in range(1, cfg.iterations + 1):
+        if k > 1:
+            prev_scores = scores
+            points, alphas, kept = next_population(rng, points, alphas, scores, cfg)
+            known = np.sort(prev_scores)[::-1][:kept]
+            fresh = np.asarray(objective(points[kept:], alphas[kept:]), dtype=np.float64)
+            scores = np.concatenate([known, fresh])
+            evaluations += len(fresh)
+        i = int(np.argmax(scores))
+        record = IterationRecord(k, float(scores[i]), float(scores.mean()), points[i].copy(), float(alphas[i]))
+        history.append(record)
+        if progress is not None:
+            progress(record)
+    last = history[-1]
+    return SearchOutcome(
+        points=last.best_points,
+        alpha=last.best_alpha,
+        score=last.best,
+        history=tuple(history),
+        init_points=init_points,
+        init_alphas=init_alphas,
+        init_predefined=n_predefined,
+        evaluations=evaluations,
+    )

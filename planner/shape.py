@@ -1,0 +1,198 @@
+"""One word to one formation: prompt enrichment, the CLIP-scored search, contour post-processing."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from planner.alpha import contour_ring
+from planner.colours import COLOURS
+from planner.contour import resample_closed
+from planner.errors import InvalidInput
+from planner.render import render_formations, solid_colour_images
+from planner.scorers import Scorer
+from planner.search import IterationRecord, SearchConfig, SearchOutcome, run_search
+
+PROMPT_TEMPLATE = "A {colour} {word} shape"
+
+
+def normalise_word(word: str) -> str:
+    """Trimmed lower-case word; ``InvalidInput`` when empty."""
+    w = " ".join(word.split()).lower()
+    if not w:
+        raise InvalidInput("the word is empty")
+    return w
+
+
+def colour_scores(scorer: Scorer, word: str) -> dict[str, float]:
+    """CLIP similarity of the bare word with each of the 10 solid-colour images."""
+    images = solid_colour_images(np.array(list(COLOURS.values())), scorer.image_size)
+    sims = scorer.similarity(word, images)
+    return dict(zip(COLOURS, (float(s) for s in sims), strict=True))
+
+
+def pick_colour(scorer: Scorer, word: str) -> str:
+    """c* = argmax over the 10 colours of CS(word, solid colour image)."""
+    scores = colour_scores(scorer, word)
+    return max(scores, key=scores.__getitem__)
+
+
+def make_prompt(colour: str, word: str) -> str:
+    """The enriched prompt, e.g. "A red apple shape"."""
+    return PROMPT_TEMPLATE.format(colour=colour, word=word)
+
+
+def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int]):
+    """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt."""
+    text = scorer.encode_texts([prompt])[0]
+
+    def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+        images = render_formations(points, alphas, rgb, scorer.image_size)
+        return (scorer.encode_images(images) @ text).astype(np.float64)
+
+    return objective
+
+
+@dataclass(frozen=True)
+class ShapeResult:
+    """The formation found for one word.
+
+    ``points``: (M, 2) float64, the M robots evenly spaced on the best contour, in contour order,
+    in the unit square (x right, y up). ``formation``: (M, 2), the best formation before
+    post-processing. ``history``: one ``{"iteration", "best", "mean"}`` per iteration.
+    """
+
+    word: str
+    colour: str
+    colour_rgb: tuple[int, int, int]
+    prompt: str
+    scorer: str
+    seed: int
+    settings: dict
+    alpha: float
+    score: float
+    history: tuple[dict, ...]
+    points: np.ndarray
+    formation: np.ndarray
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (lists, floats)."""
+        return {
+            "word": self.word,
+            "colour": self.colour,
+            "colour_rgb": list(self.colour_rgb),
+            "prompt": self.prompt,
+            "scorer": self.scorer,
+            "seed": self.seed,
+            "settings": dict(self.settings),
+            "alpha": self.alpha,
+            "score": self.score,
+            "history": [dict(h) for h in self.history],
+            "points": np.round(self.points, 6).tolist(),
+            "formation": np.round(self.formation, 6).tolist(),
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> ShapeResult:
+        """Inverse of :meth:`to_json`; ``InvalidInput`` names a missing or malformed field."""
+        try:
+            points = np.asarray(d["points"], dtype=np.float64)
+            formation = np.asarray(d.get("formation", d["points"]), dtype=np.float64)
+            if points.ndim != 2 or points.shape[1] != 2 or not np.isfinite(points).all():
+                raise InvalidInput("shape result field 'points' must be a finite (M, 2) list")
+            return cls(
+                word=str(d["word"]),
+                colour=str(d["colour"]),
+                colour_rgb=tuple(int(c) for c in d["colour_rgb"]),  # type: ignore[arg-type]
+                prompt=str(d["prompt"]),
+                scorer=str(d["scorer"]),
+                seed=int(d["seed"]),
+                settings=dict(d["settings"]),
+                alpha=float(d["alpha"]),
+                score=float(d["score"]),
+                history=tuple(dict(h) for h in d["history"]),
+                points=points,
+                formation=formation,
+            )
+        except KeyError as exc:
+            raise InvalidInput(f"shape result is missing field {exc.args[0]!r}") from exc
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"shape result is malformed: {exc}") from exc
+
+
+def evenly_on_contour(formation: np.ndarray, alpha: float, m: int) -> np.ndarray:
+    """Post-processing: the formation's contour at ``alpha`` cut into ``m`` equal joined segments."""
+    ring = contour_ring(formation, alpha)
+    if ring is None:
+        raise InvalidInput("the best formation spans no area")
+    return resample_closed(ring, m)
+
+
+def search_shape_outcome(
+    word: str,
+    scorer: Scorer,
+    config: SearchConfig,
+    seed: int,
+    progress: Callable[[IterationRecord], None] | None = None,
+    colour: str | None = None,
+) -> tuple[ShapeResult, SearchOutcome]:
+    """Run the whole per-word pipeline; also return the raw search outcome (for figures and logs).
+
+    ``colour`` skips the colour pick when the caller has already made it with the same scorer.
+    """
+    word = normalise_word(word)
+    config.validate()
+    if colour is None:
+        colour = pick_colour(scorer, word)
+    elif colour not in COLOURS:
+        raise InvalidInput(f"unknown colour {colour!r}; choose from {', '.join(COLOURS)}")
+    rgb = COLOURS[colour]
+    prompt = make_prompt(colour, word)
+    outcome = run_search(clip_objective(scorer, prompt, rgb), config, seed, progress)
+    result = ShapeResult(
+        word=word,
+        colour=colour,
+        colour_rgb=rgb,
+        prompt=prompt,
+        scorer=scorer.id,
+        seed=seed,
+        settings=config.to_dict(),
+        alpha=outcome.alpha,
+        score=outcome.score,
+        history=tuple({"iteration": r.iteration, "best": r.best, "mean": r.mean} for r in outcome.history),
+        points=evenly_on_contour(outcome.points, outcome.alpha, config.drones),
+        formation=outcome.points,
+    )
+    return result, outcome
+
+
+def search_shape(
+    word: str,
+    scorer: Scorer,
+    config: SearchConfig,
+    seed: int,
+    progress: Callable[[IterationRecord], None] | None = None,
+) -> ShapeResult:
+    """Word → colour, prompt, best formation and its M evenly spaced contour points."""
+    return search_shape_outcome(word, scorer, config, seed, progress)[0]
+
+
+# --- command-line plumbing shared by `shape` and `plan` ------------------------------------------
+
+def add_search_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one flag per :class:`SearchConfig` field (default and help from the dataclass)."""
+    group = parser.add_argument_group("formation search")
+    for f in fields(SearchConfig):
+        flag = "--" + f.name.replace("_", "-")
+        group.add_argument(flag, type=type(f.default), default=f.default, help=f"{f.metadata['help']} (default: %(default)s)")
+
+
+def search_config_from_args(args: argparse.Namespace) -> SearchConfig:
+    """The :class:`SearchConfig` of parsed arguments (validated)."""
+    cfg = SearchConfig(**{f.name: getattr(args, f.name) for f in fields(SearchConfig)})
+    cfg.validate()
+    return cfg
