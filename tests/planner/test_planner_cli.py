@@ -1,0 +1,80 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from clipswarm.cli import main
+from planner.colours import COLOURS
+
+BUDGET = ["--population", "40", "--iterations", "4", "--n-best", "5", "--no-progress"]
+
+
+def test_shape_writes_json_and_png(tiny_scorer_spec: str, tmp_path: Path) -> None:
+    rc = main(["shape", "Heart", "--scorer", tiny_scorer_spec, "--drones", "24", "--seed", "3", "--out", str(tmp_path), *BUDGET])
+    assert rc == 0
+    data = json.loads((tmp_path / "heart.json").read_text())
+    assert data["word"] == "heart" and data["colour"] in COLOURS
+    assert data["prompt"] == f"A {data['colour']} heart shape"
+    assert data["scorer"] == tiny_scorer_spec and data["seed"] == 3
+    assert data["settings"]["population"] == 40 and data["settings"]["drones"] == 24
+    assert [h["iteration"] for h in data["history"]] == [1, 2, 3, 4]
+    assert data["score"] == pytest.approx(max(h["best"] for h in data["history"]))
+    pts = np.array(data["points"])
+    assert pts.shape == (24, 2) and pts.min() >= 0 and pts.max() <= 1
+    gaps = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
+    assert gaps.min() > 0.3 * gaps.mean()  # evenly spread along the contour
+    with Image.open(tmp_path / "heart.png") as png:
+        assert png.width > 2 * png.height  # one row: pool, three iterations, the drones
+
+
+def test_same_seed_same_result(tiny_scorer_spec: str, tmp_path: Path) -> None:
+    args = ["shape", "leaf", "--scorer", tiny_scorer_spec, "--seed", "7", *BUDGET]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert main([*args, "--out", str(tmp_path / "b")]) == 0
+    a = json.loads((tmp_path / "a" / "leaf.json").read_text())
+    b = json.loads((tmp_path / "b" / "leaf.json").read_text())
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["shape", "  ", "--scorer", "openclip:x/y"], "the word is empty"),
+        (["shape", "cat", "--scorer", "bogus:thing"], "unknown scorer"),
+        (["shape", "cat", "--scorer", "openclip:ViT-B-32/random", "--drones", "2"], "--drones must be at least 3"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path: Path, capsys) -> None:
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_failure_keeps_earlier_outputs(tiny_scorer_spec: str, tmp_path: Path) -> None:
+    assert main(["shape", "cat", "--scorer", tiny_scorer_spec, "--out", str(tmp_path), *BUDGET]) == 0
+    before = (tmp_path / "cat.json").read_bytes()
+    assert main(["shape", "cat", "--scorer", tiny_scorer_spec, "--drones", "1", "--out", str(tmp_path), *BUDGET]) == 2
+    assert (tmp_path / "cat.json").read_bytes() == before
+
+
+def test_rerun_recording_holds_each_iteration(tiny_scorer_spec: str, tmp_path: Path) -> None:
+    import rerun as rr
+
+    rrd = tmp_path / "rec" / "cat.rrd"
+    assert main(["shape", "cat", "--scorer", tiny_scorer_spec, "--out", str(tmp_path), "--rerun", str(rrd), *BUDGET]) == 0
+    chunks = rr.chunk.RrdReader(str(rrd)).stream().to_chunks()
+    paths = {c.entity_path for c in chunks}
+    assert {"/plan/cat/iteration", "/plan/cat/score/best", "/plan/cat/drones"} <= paths
+    rows = sum(c.num_rows for c in chunks if c.entity_path == "/plan/cat/iteration")
+    assert rows == 4
+
+
+def test_top_level_help_lists_shape(capsys) -> None:
+    assert main(["--help"]) == 0
+    assert "shape" in capsys.readouterr().out
+    assert main(["no-such-command"]) == 2

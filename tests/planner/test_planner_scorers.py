@@ -1,0 +1,93 @@
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
+from planner.render import solid_colour_images
+from planner.scorers import create_scorer, list_scorers, register_scorer
+from planner.shape import colour_scores, pick_colour
+from tests.conftest import TINY_MODEL_CFG
+
+
+@pytest.fixture(scope="module")
+def tiny(tiny_scorer_spec: str):
+    return create_scorer(tiny_scorer_spec)
+
+
+def test_local_dir_model_loads_through_open_clip(tiny, tiny_model_dir: Path) -> None:
+    import torch
+
+    assert tiny.image_size == TINY_MODEL_CFG["vision_cfg"]["image_size"]
+    saved = torch.load(tiny_model_dir / "open_clip_pytorch_model.bin", weights_only=True)
+    loaded = tiny.model.state_dict()
+    assert all(torch.equal(saved[k], loaded[k]) for k in saved)
+
+
+def test_checkpoint_path_with_a_registered_architecture(tiny_model_dir: Path, tmp_path: Path) -> None:
+    from planner.torchcompat import import_open_clip
+
+    open_clip = import_open_clip()
+    (tmp_path / "cfg").mkdir()
+    (tmp_path / "cfg" / "test-tiny-clip.json").write_text(json.dumps(TINY_MODEL_CFG))
+    open_clip.add_model_config(tmp_path / "cfg")
+    ckpt = tiny_model_dir / "open_clip_pytorch_model.bin"
+    a = create_scorer(f"openclip:test-tiny-clip/{ckpt}")
+    b = create_scorer(f"openclip:local-dir:{tiny_model_dir}")
+    imgs = solid_colour_images(np.array([[255, 0, 0], [0, 0, 255]]), a.image_size)
+    np.testing.assert_allclose(a.encode_images(imgs), b.encode_images(imgs), atol=1e-6)
+
+
+def test_embeddings_are_unit_norm_and_batched_consistently(tiny) -> None:
+    imgs = np.random.default_rng(0).integers(0, 256, size=(10, tiny.image_size, tiny.image_size, 3), dtype=np.uint8)
+    full = tiny.encode_images(imgs)
+    tiny.batch_size, old = 3, tiny.batch_size
+    try:
+        chunked = tiny.encode_images(imgs)
+    finally:
+        tiny.batch_size = old
+    np.testing.assert_allclose(np.linalg.norm(full, axis=1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(full, chunked, atol=1e-5)
+    texts = tiny.encode_texts(["a cat", "a dog", "a cat"])
+    np.testing.assert_allclose(texts[0], texts[2])
+    assert not np.allclose(texts[0], texts[1])
+    with pytest.raises(ScorerError, match="images must be"):
+        tiny.encode_images(imgs[:, :8])
+
+
+def test_colour_pick_is_the_argmax_over_ten_colours(tiny) -> None:
+    scores = colour_scores(tiny, "lemon")
+    assert len(scores) == 10
+    assert pick_colour(tiny, "lemon") == max(scores, key=scores.get)
+
+
+def test_registry_rejects_unknown_and_duplicate_specs() -> None:
+    assert "openclip" in list_scorers()
+    with pytest.raises(UnknownScorer, match="unknown scorer"):
+        create_scorer("nonsense:thing")
+    with pytest.raises(UnknownScorer, match="ARCH/PRETRAINED"):
+        create_scorer("openclip:ViT-B-32")
+    with pytest.raises(UnknownScorer, match="no architecture"):
+        create_scorer("openclip:Not-A-Model/openai")
+    with pytest.raises(ScorerError, match="already registered"):
+        register_scorer("openclip", lambda rest: None)
+    with pytest.raises(ScorerError, match="not an open_clip model folder"):
+        create_scorer("openclip:local-dir:/nonexistent")
+
+
+def test_missing_pretrained_weights_fail_at_once() -> None:
+    start = time.monotonic()
+    with pytest.raises(WeightsUnavailable, match="run once on a machine with internet"):
+        create_scorer("openclip:ViT-B-32/openai")
+    assert time.monotonic() - start < 10  # not open_clip's ~50 s of hub retries
+    with pytest.raises(ScorerError, match="no pretrained tag"):
+        create_scorer("openclip:ViT-B-32/no-such-tag")
+
+
+@pytest.mark.parametrize("prefix", sorted(list_scorers()))
+def test_every_registered_scorer_has_help(prefix: str) -> None:
+    assert list_scorers()[prefix].strip()
