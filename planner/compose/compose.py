@@ -1,0 +1,188 @@
+"""Compose formations into a show: ground grid, takeoff, assignment + transition + hold per formation,
+light fades, landing back on the grid, and a final whole-show safety check."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from shows.model import Drone, Formation, LightProgram, Show, Trajectory
+from shows.safety import CheckConfig, SafetyReport, check_show
+
+from .config import TRANSITION_METHODS, ComposeConfig
+from .errors import ComposeError
+from .geometry import auto_size_m, ground_grid, place_formation, takeoff_slots
+from .motion import Track, add_move, hold_all, move_knots
+from .transitions import apply_transition, plan_transition
+
+
+@dataclass(frozen=True, eq=False)
+class FormationInput:
+    """One formation to show: its 2D points (M, 2, unit square, contour order) and provenance."""
+
+    word: str
+    points: np.ndarray
+    colour: str = "white"
+    colour_rgb: tuple[int, int, int] = (255, 255, 255)
+    prompt: str = ""
+    scorer: str = ""
+    score: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class ComposeResult:
+    """The show, its safety report, per-stage seconds and per-transition statistics."""
+
+    show: Show
+    report: SafetyReport
+    stage_s: dict[str, float]
+    transitions: tuple[dict, ...] = field(default_factory=tuple)
+
+
+def hungarian(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """perm (N,) minimising sum |starts[i] - goals[perm[i]]|² (scipy's linear_sum_assignment)."""
+    cost = ((starts[:, None, :] - goals[None, :, :]) ** 2).sum(axis=-1)
+    rows, cols = linear_sum_assignment(cost)
+    perm = np.empty(len(starts), dtype=int)
+    perm[rows] = cols
+    return perm
+
+
+def _validate(formations: Sequence[FormationInput], n: int, cfg: ComposeConfig) -> None:
+    if n < 1:
+        raise ComposeError("need at least one drone")
+    if not formations:
+        raise ComposeError("need at least one formation")
+    if cfg.transition not in TRANSITION_METHODS:
+        raise ComposeError(f"unknown transition {cfg.transition!r}; choose from {', '.join(TRANSITION_METHODS)}")
+    if cfg.hold_s <= 0:
+        raise ComposeError("hold_s must be > 0")
+    if cfg.grid_spacing_m < cfg.safety.min_distance_m:
+        raise ComposeError(f"grid spacing {cfg.grid_spacing_m:g} m is below the min distance {cfg.safety.min_distance_m:g} m")
+    if cfg.takeoff_altitude_m < cfg.safety.min_nav_altitude_m:
+        raise ComposeError("takeoff altitude must be at least the min navigation altitude")
+    for f in formations:
+        if np.asarray(f.points).shape != (n, 2):
+            raise ComposeError(f"formation {f.word!r} has {np.asarray(f.points).shape} points; expected ({n}, 2)")
+
+
+def _path_stats(starts: np.ndarray, goals: np.ndarray, tracks: list[Track], t0: float, t1: float) -> tuple[float, float]:
+    straight = float(np.linalg.norm(goals - starts, axis=1).sum())
+    flown = 0.0
+    for tr in tracks:
+        t = np.array(tr.t_s)
+        sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+        traj = Trajectory(t[sel], np.array(tr.pos_m)[sel], np.array(tr.vel_m_s)[sel])
+        ts = np.linspace(t0, t1, 200)
+        p, _, _ = traj.sample(ts)
+        flown += float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    return flown, straight
+
+
+def _lights(times: list[tuple[float, tuple[int, int, int], bool]]) -> LightProgram:
+    t = np.array([x[0] for x in times])
+    for k in range(1, len(t)):  # a zero-length transition: keep the colour change, 20 ms later
+        t[k] = max(t[k], t[k - 1] + 0.02)
+    return LightProgram(t, np.array([x[1] for x in times]), np.array([x[2] for x in times]))
+
+
+def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: ComposeConfig | None = None,
+                 title: str = "", meta: dict | None = None, check: CheckConfig | None = None,
+                 path_stats: bool = False) -> ComposeResult:
+    """Compose a show for n_drones through the formations; raises ComposeError if it cannot be made safe."""
+    cfg = cfg or ComposeConfig()
+    _validate(formations, n_drones, cfg)
+    env = cfg.safety
+    stage: dict[str, float] = {}
+    tic = time.perf_counter()
+    homes, parity = ground_grid(n_drones, cfg.grid_spacing_m)
+    slots = takeoff_slots(homes, parity, cfg)
+    size_m = auto_size_m([np.asarray(f.points, dtype=np.float64) for f in formations], cfg)
+    placed = [place_formation(f.points, size_m, cfg) for f in formations]
+    stage["placement_s"] = time.perf_counter() - tic
+
+    tracks = [Track() for _ in range(n_drones)]
+    everyone = np.arange(n_drones)
+    for i in everyone:
+        tracks[i].add(0.0, homes[i], np.zeros(3))
+    knots = move_knots(homes, slots, env, cfg.speed_margin, v_z=min(cfg.takeoff_speed_m_s, env.max_speed_z_m_s))
+    t = add_move(tracks, everyone, 0.0, homes, slots, knots)
+    takeoff_end = t
+    idle = tuple(int(c) for c in cfg.idle_rgb)
+    light_keys: list[tuple[float, tuple[int, int, int], bool]] = [(0.0, (0, 0, 0), False), (t, idle, True)]
+    pos = slots.copy()
+    shown, stats = [], []
+    assign_s = plan_s = 0.0
+    for f, (goals, n_layers) in zip(formations, placed, strict=True):
+        tic = time.perf_counter()
+        perm = hungarian(pos, goals)
+        assign_s += time.perf_counter() - tic
+        tic = time.perf_counter()
+        plan = plan_transition(pos, goals[perm], cfg)
+        plan_s += time.perf_counter() - tic
+        t_start = t
+        t = apply_transition(tracks, plan, t, pos, goals[perm])
+        rec = {"to": f.word, "method": plan.method, "duration_s": t - t_start,
+               "straight_conflicts": plan.straight_conflicts, "layers": n_layers}
+        if path_stats:
+            rec["path_m"], rec["straight_m"] = _path_stats(pos, goals[perm], tracks, t_start, t)
+        stats.append(rec)
+        rgb = tuple(int(c) for c in f.colour_rgb)
+        light_keys.append((t, rgb, True))
+        arrive = t
+        t += cfg.hold_s
+        hold_all(tracks, t)
+        light_keys.append((t, rgb, False))
+        pos = goals[perm]
+        shown.append(Formation(word=f.word, prompt=f.prompt, colour=f.colour, colour_rgb=rgb, scorer=f.scorer,
+                               score=float(f.score), contour=np.asarray(f.points, dtype=np.float64),
+                               t_start_s=arrive, t_end_s=t))
+    # landing: back over the grid (any free slot, Hungarian), then straight down
+    tic = time.perf_counter()
+    perm = hungarian(pos, slots)
+    assign_s += time.perf_counter() - tic
+    tic = time.perf_counter()
+    plan = plan_transition(pos, slots[perm], cfg)
+    plan_s += time.perf_counter() - tic
+    landing_start = t
+    t_start = t
+    t = apply_transition(tracks, plan, t, pos, slots[perm])
+    rec = {"to": "landing grid", "method": plan.method, "duration_s": t - t_start,
+           "straight_conflicts": plan.straight_conflicts, "layers": 1}
+    if path_stats:
+        rec["path_m"], rec["straight_m"] = _path_stats(pos, slots[perm], tracks, t_start, t)
+    stats.append(rec)
+    light_keys.append((t, idle, True))
+    land_pos = homes[perm]
+    knots = move_knots(slots[perm], land_pos, env, cfg.speed_margin,
+                       v_z=min(cfg.landing_speed_m_s, env.max_speed_z_m_s))
+    t = add_move(tracks, everyone, t, slots[perm], land_pos, knots)
+    light_keys.append((t, (0, 0, 0), True))
+    stage["assignment_s"], stage["transitions_s"] = assign_s, plan_s
+
+    drones = tuple(
+        Drone(id=int(i), home_m=tuple(float(x) for x in homes[i]),
+              trajectory=Trajectory(np.array(tracks[i].t_s), np.array(tracks[i].pos_m), np.array(tracks[i].vel_m_s)),
+              lights=_lights(light_keys))
+        for i in everyone
+    )
+    cfg_dict = asdict(cfg)
+    cfg_dict["idle_rgb"] = list(cfg.idle_rgb)
+    show_meta = dict(meta or {})
+    show_meta.update({
+        "compose": cfg_dict, "formation_size_m": size_m,
+        "audience_position_m": [0.0, -cfg.audience_distance_m, 1.7],
+        "segments_s": {"takeoff": [0.0, takeoff_end], "show": [takeoff_end, landing_start], "landing": [landing_start, t]},
+        "transitions": [{k: v for k, v in s.items() if k not in ("path_m", "straight_m")} for s in stats],
+    })
+    show = Show(drones=drones, formations=tuple(shown), safety=env, title=title, meta=show_meta)
+    tic = time.perf_counter()
+    report = check_show(show, check)
+    stage["check_s"] = time.perf_counter() - tic
+    if not report.ok:
+        raise ComposeError("composed show fails its safety check: " + "; ".join(v.describe() for v in report.violations))
+    return ComposeResult(show=show, report=report, stage_s=stage, transitions=tuple(stats))

@@ -1,0 +1,70 @@
+"""Per-drone CSV export in the column layout of Drone Show Software (DSS / mavsdk_drone_show).
+
+One file per drone, ``Drone <id+1>.csv`` (1-based like MAVLink system ids), sampled every 50 ms
+(20 Hz) from t = 0 to the end of the show, columns ``t,px,py,pz,vx,vy,vz,ax,ay,az,yaw,mode,ledr,ledg,ledb``:
+positions/velocities/accelerations in **NED** (north, east, down) metres relative to the show origin,
+yaw in degrees (0: the show keeps yaw fixed), mode a DSS-style phase code (0 ground, 10 takeoff,
+70 show, 90 landing) and LED colour as 0..255 integers.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_atomic
+from .model import Drone, Show
+
+CSV_COLUMNS = ("t", "px", "py", "pz", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "mode", "ledr", "ledg", "ledb")
+#: DSS sampling step.
+CSV_DT_S = 0.05
+MODE_GROUND, MODE_TAKEOFF, MODE_SHOW, MODE_LANDING = 0, 10, 70, 90
+
+
+def enu_to_ned(a: np.ndarray) -> np.ndarray:
+    """(…, 3) ENU vectors to NED."""
+    return np.stack([a[..., 1], a[..., 0], -a[..., 2]], axis=-1)
+
+
+def _modes(show: Show, t: np.ndarray, pos_enu: np.ndarray) -> np.ndarray:
+    mode = np.full(len(t), MODE_SHOW, dtype=int)
+    seg = show.meta.get("segments_s", {}) if isinstance(show.meta.get("segments_s"), dict) else {}
+    if "takeoff" in seg:
+        mode[t < seg["takeoff"][1]] = MODE_TAKEOFF
+    if "landing" in seg:
+        mode[t >= seg["landing"][0]] = MODE_LANDING
+    mode[pos_enu[:, 2] < 0.05] = MODE_GROUND
+    return mode
+
+
+def drone_csv_text(show: Show, drone: Drone, dt_s: float = CSV_DT_S) -> str:
+    """The CSV text of one drone."""
+    n = int(np.floor(show.duration_s / dt_s + 1e-9)) + 1
+    t = np.arange(n) * dt_s
+    pos, vel, acc = drone.trajectory.sample(t)
+    rgb = np.clip(np.round(drone.lights.sample(t)), 0, 255).astype(int)
+    mode = _modes(show, t, pos)
+    p, v, a = enu_to_ned(pos), enu_to_ned(vel), enu_to_ned(acc)
+    buf = io.StringIO()
+    buf.write(",".join(CSV_COLUMNS) + "\n")
+    for k in range(n):
+        buf.write(
+            f"{t[k]:.2f},{p[k, 0]:.4f},{p[k, 1]:.4f},{p[k, 2]:.4f},"
+            f"{v[k, 0]:.4f},{v[k, 1]:.4f},{v[k, 2]:.4f},{a[k, 0]:.4f},{a[k, 1]:.4f},{a[k, 2]:.4f},"
+            f"0.0,{mode[k]},{rgb[k, 0]},{rgb[k, 1]},{rgb[k, 2]}\n"
+        )
+    return buf.getvalue()
+
+
+def write_csv_dir(show: Show, folder: str | Path, dt_s: float = CSV_DT_S) -> list[Path]:
+    """Write one CSV per drone into folder (each atomically); returns the paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for drone in show.drones:
+        path = folder / f"Drone {drone.id + 1}.csv"
+        write_atomic(path, drone_csv_text(show, drone, dt_s).encode("ascii"))
+        paths.append(path)
+    return paths
