@@ -131,20 +131,38 @@ def alpha_limit(points: np.ndarray) -> float:
     tri = triangulate(points)
     if tri is None:
         return 0.0
+    n_tri, n_pts = len(tri.simplices), len(tri.points)
     order = np.argsort(-tri.radii, kind="stable")
-    best = 1.0 / tri.radii[order[0]]  # every triangle kept: the convex hull
-    # Drop triangles from the largest circumradius down; coverage only shrinks, so stop once a point is lost.
-    for k in range(1, len(order)):
-        kept = tri.simplices[order[k:]]
-        covered = np.zeros(len(tri.points), dtype=bool)
-        covered[kept.ravel()] = True
-        if not covered[tri.vertex_of].all():
-            break
-        if tri.radii[order[k]] == tri.radii[order[k - 1]]:
-            continue  # ties are removed together at this α
-        if _simple_polygon(tri, kept) is not None:
-            best = 1.0 / tri.radii[order[k]]
-    return best
+    rank = np.empty(n_tri, dtype=np.int64)
+    rank[order] = np.arange(n_tri)
+    # Candidate α: dropping the k largest triangles, at k where the radius changes (ties go together).
+    ks = np.array([0] + [k for k in range(1, n_tri) if tri.radii[order[k]] != tri.radii[order[k - 1]]])
+    keep = (rank[None, :] >= ks[:, None]).astype(np.float64)  # (K, T)
+    tri_vert = np.zeros((n_tri, n_pts))
+    np.put_along_axis(tri_vert, tri.simplices, 1.0, axis=1)
+    edges = np.sort(np.concatenate([tri.simplices[:, [0, 1]], tri.simplices[:, [1, 2]], tri.simplices[:, [2, 0]]]), axis=1)
+    key = edges[:, 0] * n_pts + edges[:, 1]
+    uniq, edge_id = np.unique(key, return_inverse=True)
+    tri_edge = np.zeros((n_tri, len(uniq)))
+    np.add.at(tri_edge, (np.tile(np.arange(n_tri), 3), edge_id.ravel()), 1.0)
+    edge_vert = np.zeros((len(uniq), n_pts))
+    np.put_along_axis(edge_vert, np.column_stack([uniq // n_pts, uniq % n_pts]), 1.0, axis=1)
+    # Necessary conditions, for every candidate at once: every point covered, no pinched vertex
+    # (a boundary vertex has exactly 2 boundary edges) and Euler characteristic V - E + F = 1.
+    used_vert = keep @ tri_vert > 0
+    edge_count = keep @ tri_edge
+    boundary_degree = (edge_count == 1) @ edge_vert
+    euler = used_vert.sum(1) - (edge_count > 0).sum(1) + keep.sum(1)
+    ok = (
+        used_vert[:, tri.vertex_of].all(axis=1)
+        & ((boundary_degree == 0) | (boundary_degree == 2)).all(axis=1)
+        & (euler == 1)
+    )
+    # Confirm from the largest α down (two parts, one with a hole, pass the counts too).
+    for j in np.flatnonzero(ok)[::-1]:
+        if _simple_polygon(tri, tri.simplices[order[ks[j]:]]) is not None:
+            return float(1.0 / tri.radii[order[ks[j]]])
+    return float(1.0 / tri.radii[order[0]])
 
 
 def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray], list[np.ndarray]]:

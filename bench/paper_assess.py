@@ -1,0 +1,144 @@
+"""The paper's experiment A ("Assessing the algorithm") on its 50-word test set.
+
+Prints the per-word table (best similarity at it = 1, 7, 15 and the improvement P_w, like the
+paper's Table I), the AoI, seconds per word, evaluations per second, and the ratio of the
+pipeline's evaluation rate to the scorer's bare image-encoding rate at the same batch size
+(1.0 would mean rendering and search cost nothing). Also scores each word against a baseline of
+the 5 predefined shapes, and can write a montage PNG of the final formations.
+
+    .venv/bin/python bench/paper_assess.py --scorer embedded
+    .venv/bin/python bench/paper_assess.py --scorer openclip:ViT-B-32/random --words 3 --population 100 --iterations 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planner.colours import COLOURS  # noqa: E402
+from planner.contour import resample_closed  # noqa: E402
+from planner.render import render_formation, render_formations  # noqa: E402
+from planner.scorers import create_scorer  # noqa: E402
+from planner.search import PREDEFINED_SHAPES, SearchConfig  # noqa: E402
+from planner.shape import search_shape_outcome  # noqa: E402
+
+#: The paper's test set (footnote of §IV-A).
+PAPER_WORDS = (
+    "apple avocado balloon banana bear bicycle bird boat book bottle butterfly car cat chair cherry cloud coin "
+    "cup diamond drop fish flower hat heart house key kite leaf lemon lighthouse lightning moon mushroom orange "
+    "pear plane puzzle raindrop robot rocket shoe spoon star strawberry sun tomato train tree wave watermelon"
+).split()
+
+
+def bare_encoding_rate(scorer, batch: int, repeats: int = 3) -> float:
+    """Images per second of ``scorer.encode_images`` alone on pre-rendered images of one batch."""
+    pts = np.random.default_rng(0).uniform(size=(batch, 30, 2))
+    imgs = render_formations(pts, np.zeros(batch), (255, 0, 0), scorer.image_size)
+    scorer.encode_images(imgs[: min(batch, 8)])  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        scorer.encode_images(imgs)
+        best = min(best, time.perf_counter() - t)
+    return batch / best
+
+
+def baseline_score(scorer, prompt: str, rgb, m: int) -> float:
+    """Best similarity among the 5 clean predefined shapes (the paper's warm start alone)."""
+    pts = np.stack([resample_closed(o, m, start=0) for o in PREDEFINED_SHAPES.values()])
+    return float(scorer.similarity(prompt, render_formations(pts, np.zeros(len(pts)), rgb, scorer.image_size)).max())
+
+
+def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> None:
+    """One tile per word: the final formation's filled contour with its drones."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n_rows = -(-len(rows) // cols)
+    fig, axes = plt.subplots(n_rows, cols, figsize=(1.3 * cols, 1.45 * n_rows), dpi=110, squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, row in zip(axes.ravel(), rows, strict=False):
+        pts = np.array(row["points"])
+        ax.imshow(render_formation(pts, 0.0, tuple(row["colour_rgb"]), px), alpha=0.55)
+        from planner.render import Canvas
+
+        p = Canvas(px).to_pixels(pts)
+        ax.scatter(p[:, 0], p[:, 1], s=3, c="k")
+        ax.set_title(row["word"], fontsize=7)
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scorer", default="embedded")
+    ap.add_argument("--words", type=int, default=len(PAPER_WORDS), help="first K words of the test set")
+    ap.add_argument("--word-list", default=None, help="comma-separated words instead of the paper's")
+    ap.add_argument("--population", type=int, default=500)
+    ap.add_argument("--iterations", type=int, default=15)
+    ap.add_argument("--n-best", type=int, default=50)
+    ap.add_argument("--drones", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--montage", type=Path, default=None, help="write a montage PNG of the final formations")
+    ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON")
+    args = ap.parse_args(argv)
+
+    words = args.word_list.split(",") if args.word_list else PAPER_WORDS[: args.words]
+    cfg = SearchConfig(drones=args.drones, population=args.population, iterations=args.iterations, n_best=min(args.n_best, args.population))
+    t0 = time.perf_counter()
+    scorer = create_scorer(args.scorer)
+    load_s = time.perf_counter() - t0
+    import torch
+
+    print(f"scorer {scorer.id} on {scorer.device} ({torch.get_num_threads()} threads), image {scorer.image_size}px, loaded in {load_s:.1f} s")
+    print(f"budget: N={cfg.population}, iterations={cfg.iterations}, M={cfg.drones}, b={cfg.n_best}, seed={args.seed}")
+    mid = max(1, round(cfg.iterations * 7 / 15))
+    print(f"\n{'word':<12}{'colour':<9}{'it=1':>7}{f'it={mid}':>7}{f'it={cfg.iterations}':>7}{'P_w %':>8}{'5-shape':>9}{'s/word':>8}")
+    rows, evals, search_s = [], 0, 0.0
+    for word in words:
+        t = time.perf_counter()
+        result, outcome = search_shape_outcome(word, scorer, cfg, args.seed)
+        dt = time.perf_counter() - t
+        search_s += dt
+        evals += outcome.evaluations
+        best = [r.best for r in outcome.history]
+        p_w = (best[-1] - best[0]) / best[0]
+        base = baseline_score(scorer, result.prompt, result.colour_rgb, cfg.drones)
+        rows.append({"word": result.word, "colour": result.colour, "colour_rgb": list(COLOURS[result.colour]),
+                     "best": best, "p_w": p_w, "baseline_5_shapes": base, "seconds": dt,
+                     "points": result.points.tolist(), "prompt": result.prompt})
+        print(f"{word:<12}{result.colour:<9}{best[0]:7.3f}{best[mid - 1]:7.3f}{best[-1]:7.3f}{100 * p_w:8.2f}{base:9.3f}{dt:8.1f}", flush=True)
+    aoi = float(np.mean([r["p_w"] for r in rows]))
+    rate = evals / search_s
+    bare = bare_encoding_rate(scorer, min(scorer.batch_size, cfg.population))
+    wins = sum(r["best"][-1] > r["baseline_5_shapes"] for r in rows)
+    print(f"\nAoI (average improvement it=1 -> it={cfg.iterations}): {100 * aoi:.2f} %   (paper, ViT-B-32/openai: 10.15 %)")
+    print(f"seconds per word: {search_s / len(rows):.2f}   evaluations: {evals}   pipeline: {rate:.0f} evaluations/s")
+    print(f"bare encoder: {bare:.0f} images/s at batch {min(scorer.batch_size, cfg.population)}   ratio pipeline/bare: {rate / bare:.2f}")
+    print(f"search beats the 5-shape baseline on {wins}/{len(rows)} words")
+    if args.montage:
+        montage_png(rows, args.montage)
+        print(f"montage: {args.montage}")
+    if args.json:
+        summary = {"scorer": scorer.id, "settings": cfg.to_dict(), "aoi": aoi, "evaluations_per_s": rate,
+                   "bare_images_per_s": bare, "seconds_per_word": search_s / len(rows), "words": rows}
+        args.json.write_text(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
