@@ -46,13 +46,32 @@ def make_prompt(colour: str, word: str) -> str:
     return PROMPT_TEMPLATE.format(colour=colour, word=word)
 
 
-def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int]):
-    """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt."""
+def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overlap: bool = True):
+    """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt.
+
+    With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
+    current one (torch releases the GIL), so rendering hides behind the forward pass.
+    """
     text = scorer.encode_texts([prompt])[0]
+    size, step = scorer.image_size, scorer.batch_size
 
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
-        images = render_formations(points, alphas, rgb, scorer.image_size)
-        return (scorer.encode_images(images) @ text).astype(np.float64)
+        starts = range(0, len(points), step)
+        if not overlap or len(starts) < 2:
+            images = render_formations(points, alphas, rgb, size)
+            return (scorer.encode_images(images) @ text).astype(np.float64)
+        from concurrent.futures import ThreadPoolExecutor
+
+        scores = []
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = pool.submit(render_formations, points[:step], alphas[:step], rgb, size)
+            for start in starts:
+                images = pending.result()
+                nxt = start + step
+                if nxt < len(points):
+                    pending = pool.submit(render_formations, points[nxt : nxt + step], alphas[nxt : nxt + step], rgb, size)
+                scores.append(scorer.encode_images(images) @ text)
+        return np.concatenate(scores).astype(np.float64)
 
     return objective
 

@@ -91,3 +91,18 @@ def test_missing_pretrained_weights_fail_at_once() -> None:
 @pytest.mark.parametrize("prefix", sorted(list_scorers()))
 def test_every_registered_scorer_has_help(prefix: str) -> None:
     assert list_scorers()[prefix].strip()
+
+
+def test_overlapped_rendering_gives_the_same_scores(tiny) -> None:
+    from planner.shape import clip_objective
+
+    pts = np.random.default_rng(0).uniform(size=(23, 30, 2))
+    alphas = np.linspace(0, 5, 23)
+    tiny.batch_size, old = 5, tiny.batch_size
+    try:
+        serial = clip_objective(tiny, "A red apple shape", (255, 0, 0), overlap=False)(pts, alphas)
+        overlapped = clip_objective(tiny, "A red apple shape", (255, 0, 0), overlap=True)(pts, alphas)
+    finally:
+        tiny.batch_size = old
+    assert serial.shape == (23,)
+    np.testing.assert_allclose(serial, overlapped, atol=1e-6)
