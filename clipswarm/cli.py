@@ -13,6 +13,11 @@ from collections.abc import Sequence
 #: subcommand -> (module, function, one-line help). Owned by the packages named in the module path.
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "shape": ("planner.cli", "shape_main", "search the CLIP-scored formation of one word"),
+    "sitl": ("sitl.cli", "main", "run a JSBSim MAVLink fleet that behaves like ArduPilot Copter"),
+    "plan": ("planner.compose.cli", "plan_main", "words to a checked, collision-free show file (+ storyboard PNG)"),
+    "check": ("shows.cli", "check_main", "safety-check a show file (report + PNG; exit 1 on violation)"),
+    "export": ("shows.cli", "export_main", "export a show file to Skybrush .skyc or per-drone DSS CSV"),
+    "review": ("shows.cli", "review_main", "open or record a show in Rerun (show_time timeline)"),
 }
 
 

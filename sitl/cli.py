@@ -1,0 +1,174 @@
+"""``clipswarm sitl``: run a fleet of simulated ArduPilot-Copter-like vehicles on UDP."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from sitl.config import Origin, VehicleConfig
+from sitl.errors import ConfigError
+
+
+def _parser() -> argparse.ArgumentParser:
+    from sitl.fleet import FleetConfig
+
+    f, v, o = FleetConfig(), VehicleConfig(), Origin()
+    p = argparse.ArgumentParser(
+        prog="clipswarm sitl",
+        description="JSBSim quadcopters that speak MAVLink 2 like ArduPilot Copter. Vehicle i listens on "
+        "udp HOST:(BASE_PORT + i) with system id i + 1 and answers whoever talks to it "
+        "(pymavlink udpout:127.0.0.1:PORT, MAVSDK udpout://127.0.0.1:PORT). See docs/sitl.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--drones", type=int, default=f.drones, help="number of vehicles (1..250)")
+    p.add_argument("--base-port", type=int, default=f.base_port, help="UDP port of vehicle 0")
+    p.add_argument("--host", default=f.host, help="address the vehicles listen on")
+    p.add_argument("--speedup", type=float, default=f.speedup,
+                   help="simulated seconds per wall second; 0 = as fast as possible")
+    p.add_argument("--lockstep", action="store_true", help="all workers advance frame by frame together")
+    p.add_argument("--workers", type=int, default=f.workers, help="worker processes; 0 = one per CPU core")
+    p.add_argument("--spacing", type=float, default=f.spacing_m, help="home grid spacing, metres")
+    p.add_argument("--show", type=Path, help="take homes (and origin) from a show file's drones[].home_m")
+    p.add_argument("--homes", type=Path, help='take homes from a JSON list [[east, north], ...] or {"homes": [...]}')
+    p.add_argument("--origin", default=f"{o.lat_deg},{o.lon_deg},{o.alt_amsl_m}",
+                   help="fleet origin LAT,LON,GROUND_ALT_AMSL (overridden by a show file's origin)")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: 64 hex characters")
+    p.add_argument("--rerun", type=Path, help="record true state and light colours to this .rrd file")
+    p.add_argument("--faults", type=Path, help="fault file, one JSON object or spec per line; read as it grows")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="a fault, e.g. link_loss:sysid=2,at=10,duration=5 (repeatable; kinds: link_loss, "
+                   "motor, gps_glitch, gust, crash)")
+    p.add_argument("--telemetry-hz", type=float, default=v.telemetry_hz,
+                   help="LOCAL_POSITION_NED / GLOBAL_POSITION_INT / ATTITUDE rate")
+    p.add_argument("--wind", type=float, default=v.wind_speed_m_s, help="steady wind speed, m/s")
+    p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
+    p.add_argument("--duration", type=float, default=f.duration_s,
+                   help="stop after this much simulated time, seconds; 0 = until Ctrl-C")
+    p.add_argument("--quiet", action="store_true", help="print only errors")
+    return p
+
+
+def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | None, list]:
+    from sitl.endpoint import read_signing_key
+    from sitl.faults import parse_fault_spec
+    from sitl.fleet import FleetConfig
+    from sitl.homes import read_homes
+
+    try:
+        lat, lon, alt = (float(x) for x in args.origin.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"--origin must be LAT,LON,ALT, got {args.origin!r}") from exc
+    origin = Origin(lat, lon, alt)
+    homes = None
+    for src in (args.show, args.homes):
+        if src is not None:
+            homes, file_origin = read_homes(src)
+            origin = file_origin or origin
+    if args.speedup < 0:
+        raise ConfigError("--speedup must be >= 0")
+    if not 1.0 <= args.telemetry_hz <= 50.0:
+        raise ConfigError("--telemetry-hz must be 1..50")
+    drones = args.drones
+    vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=args.telemetry_hz, wind_speed_m_s=args.wind,
+                               wind_dir_deg=args.wind_dir)
+    cfg = FleetConfig(drones=drones, base_port=args.base_port, host=args.host, speedup=args.speedup,
+                      lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
+                      duration_s=args.duration, origin=origin, vehicle=vcfg)
+    key = read_signing_key(args.signing_key) if args.signing_key else None
+    faults = [parse_fault_spec(s) for s in args.fault]
+    return cfg, homes, origin, key, faults
+
+
+class _FaultFile:
+    """Reads new lines of the faults file as it grows."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.offset = 0
+
+    def new_faults(self) -> list:
+        from sitl.faults import parse_fault_line
+
+        if self.path is None or not self.path.exists():
+            return []
+        with open(self.path, encoding="utf-8") as fh:
+            fh.seek(self.offset)
+            text = fh.read()
+        complete, _, _ = text.rpartition("\n")
+        if not complete and not text.endswith("\n"):
+            return []
+        self.offset += len((complete + "\n").encode("utf-8"))
+        return [f for f in (parse_fault_line(line) for line in complete.splitlines()) if f is not None]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``clipswarm sitl``; returns the exit code (2 for bad input)."""
+    args = _parser().parse_args(argv)
+    say = (lambda s: None) if args.quiet else (lambda s: print(f"sitl: {s}", flush=True))
+    try:
+        cfg, homes, origin, key, faults = _config(args)
+        faultfile = _FaultFile(args.faults)
+        if args.faults is not None and not args.faults.exists():
+            raise ConfigError(f"faults file {args.faults} does not exist")
+        faults += faultfile.new_faults()
+    except ConfigError as exc:
+        print(f"clipswarm sitl: {exc}", file=sys.stderr)
+        return 2
+    return _run(cfg, homes, key, faults, faultfile, args, say)
+
+
+def _run(cfg, homes, key, faults, faultfile, args, say) -> int:  # noqa: ANN001
+    from sitl.fleet import Fleet
+
+    recorder = None
+    if args.rerun is not None:
+        from sitl.recorder import RerunRecorder
+
+        recorder = RerunRecorder(args.rerun)
+    fleet = Fleet(cfg, homes, key, faults, on_state=recorder.log if recorder else None,
+                  say=lambda s: print(f"sitl: {s}", file=sys.stderr, flush=True))
+    stopping = {"sig": None}
+
+    def _on_signal(signum: int, _frame: object) -> None:
+        stopping["sig"] = signum
+        fleet.stop()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            fleet.start()
+        except ConfigError as exc:
+            print(f"clipswarm sitl: {exc}", file=sys.stderr)
+            return 2
+        last = cfg.base_port + cfg.drones - 1
+        say(f"{cfg.drones} vehicles on udp {cfg.host}:{cfg.base_port}-{last} (sysid 1-{cfg.drones}), "
+            f"{len(fleet.workers)} workers, speedup {cfg.speedup or 'max'}{', lock-step' if cfg.lockstep else ''}, "
+            f"signing {'on' if key else 'off'}, pid {os.getpid()}")
+        wall0 = time.monotonic()
+        next_fault_check = 0.0
+        while fleet.poll(0.05) and stopping["sig"] is None:
+            if time.monotonic() >= next_fault_check:
+                next_fault_check = time.monotonic() + 0.2
+                try:
+                    for f in faultfile.new_faults():
+                        say(f"fault from file: {f.kind} sysid={f.sysid or 'all'}")
+                        fleet.inject(f)
+                except ConfigError as exc:
+                    print(f"clipswarm sitl: {exc} (line skipped)", file=sys.stderr)
+    finally:
+        fleet.shutdown()
+        if recorder is not None:
+            recorder.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    sim_t = min((w.sim_time_s for w in fleet.workers), default=0.0)
+    wall = time.monotonic() - wall0 if fleet.workers else 0.0
+    why = f"signal {stopping['sig']}" if stopping["sig"] else "done"
+    say(f"stopped ({why}): {sim_t:.1f} s simulated in {wall:.1f} s wall, real-time factor "
+        f"{fleet.realtime_factor():.2f}; {len(fleet.failed)} vehicle(s) out: {sorted(fleet.failed)}")
+    return 0

@@ -1,0 +1,360 @@
+"""The MAVLink 2 endpoint of one vehicle: a UDP socket on 127.0.0.1:port, parsing, signing and telemetry.
+
+Contract (docs/sitl.md): the vehicle listens (udpin) on ``host:port`` and answers every peer that sent
+it a valid (and, with a key, correctly signed) message in the last ``PEER_TIMEOUT_S``; it sends nothing
+until some client has spoken. Each UDP datagram is parsed on its own; garbage is counted, never fatal.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl.handlers import Handlers
+from sitl.vehicle import Mode, Phase, Vehicle
+
+#: forget a client that has been silent this long, seconds (wall clock)
+PEER_TIMEOUT_S = 30.0
+MAX_PEERS = 4
+#: messages accepted unsigned when signing is on (ArduPilot accepts only RADIO_STATUS)
+UNSIGNED_OK = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
+#: MAVLink signing timestamps count 10 us units since 2015-01-01
+SIGNING_EPOCH_S = 1420070400
+
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK | mavlink.MAV_SYS_STATUS_GEOFENCE
+)
+
+
+@dataclass
+class Counters:
+    """What the endpoint received; bad + unknown + rejected are what a fuzz test expects to grow."""
+
+    datagrams: int = 0
+    messages: int = 0
+    #: bytes that were not a valid MAVLink frame (bad prefix, CRC, length, leftovers)
+    bad: int = 0
+    #: well-formed frames of a message id this dialect does not know
+    unknown: int = 0
+    #: unsigned or wrongly signed frames refused while signing is on
+    rejected_signature: int = 0
+    #: valid messages addressed to another system, or that this vehicle does not handle
+    ignored: int = 0
+    #: datagrams dropped by an injected link loss
+    link_dropped: int = 0
+    sent: int = 0
+    by_type: dict[str, int] = field(default_factory=dict)
+
+
+class _Out:
+    """File-like sink for pymavlink: sends each packed frame to every live peer."""
+
+    def __init__(self, ep: Endpoint) -> None:
+        self.ep = ep
+
+    def write(self, buf: bytes) -> None:
+        ep = self.ep
+        if ep.link_down:
+            return
+        for peer in ep.peers:
+            try:
+                ep.sock.sendto(buf, peer)
+            except OSError:
+                pass  # a peer that went away must not take the vehicle down
+        ep.counters.sent += 1
+
+
+class Endpoint:
+    """MAVLink endpoint bound to ``host:port`` for ``vehicle``; call ``poll`` and ``tick`` every step."""
+
+    def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None) -> None:
+        self.vehicle = vehicle
+        self.port = port
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
+        self.sock.bind((host, port))
+        self.sock.setblocking(False)
+        self.peers: list[tuple[str, int]] = []
+        self._peer_seen: dict[tuple[str, int], float] = {}
+        self.link_down = False
+        self.counters = Counters()
+        self.mav = mavlink.MAVLink(_Out(self), srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.mav.robust_parsing = True
+        if signing_key is not None:
+            s = self.mav.signing
+            s.secret_key = bytes(signing_key)
+            s.sign_outgoing = True
+            s.link_id = 0
+            s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+            s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_OK
+        self.handlers = Handlers(self)
+        self._senders = self._make_senders()
+        self.boot_wall_s = time.time()
+        telem = 1.0 / max(min(vehicle.cfg.telemetry_hz, 50.0), 0.1)
+        #: message id -> interval (s); <= 0 disables
+        self.intervals: dict[int, float] = {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+            mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: telem,
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: telem,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: telem,
+        }
+        self.default_intervals = dict(self.intervals)
+        # stagger vehicles' 1 Hz messages so a fleet does not burst all at once
+        phase = (vehicle.sysid * 0.037) % 1.0
+        self._due: dict[int, float] = {k: phase * v for k, v in self.intervals.items()}
+        self._next_any = 0.0
+
+    def fileno(self) -> int:
+        """The socket's file descriptor (for selectors)."""
+        return self.sock.fileno()
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()
+
+    # ------------------------------------------------------------------ receive
+    def poll(self) -> None:
+        """Read and handle every datagram waiting on the socket."""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return  # e.g. ICMP port unreachable reported on a UDP socket
+            self.counters.datagrams += 1
+            if self.link_down:
+                self.counters.link_dropped += 1
+                continue
+            self._datagram(data, addr)
+
+    def _datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        mav, c = self.mav, self.counters
+        # a datagram is a unit: never let a truncated frame swallow the next datagram
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        msgs = mav.parse_buffer(data) or []
+        if mav.buf_len() > 0:
+            c.bad += 1
+        for msg in msgs:
+            msg_id = msg.get_msgId()
+            if msg_id == mavlink.MAVLINK_MSG_ID_BAD_DATA:
+                if "signature" in getattr(msg, "reason", ""):
+                    c.rejected_signature += 1
+                else:
+                    c.bad += 1
+                continue
+            if isinstance(msg, mavlink.MAVLink_unknown):
+                c.unknown += 1
+                continue
+            c.messages += 1
+            name = msg.get_type()
+            c.by_type[name] = c.by_type.get(name, 0) + 1
+            self._learn_peer(addr)
+            try:
+                handled = self.handlers.handle(msg)
+            except (ValueError, TypeError, OverflowError, KeyError, IndexError, UnicodeError):
+                handled = False  # a message with absurd fields is malformed traffic, not a crash
+                c.bad += 1
+            if not handled:
+                c.ignored += 1
+
+    def _learn_peer(self, addr: tuple[str, int]) -> None:
+        now = time.monotonic()
+        if addr not in self._peer_seen:
+            if len(self.peers) >= MAX_PEERS:
+                oldest = min(self.peers, key=lambda p: self._peer_seen[p])
+                self.peers.remove(oldest)
+                del self._peer_seen[oldest]
+            self.peers.append(addr)
+        self._peer_seen[addr] = now
+
+    def _expire_peers(self) -> None:
+        now = time.monotonic()
+        for p in [p for p in self.peers if now - self._peer_seen[p] > PEER_TIMEOUT_S]:
+            self.peers.remove(p)
+            del self._peer_seen[p]
+
+    # ------------------------------------------------------------------ send
+    def time_boot_ms(self) -> int:
+        """Milliseconds of simulated time since boot."""
+        return int(self.vehicle.time_s * 1000.0) & 0xFFFFFFFF
+
+    def tick(self) -> None:
+        """Send the status texts the vehicle queued and every telemetry stream that is due."""
+        v = self.vehicle
+        if v.events.pending:
+            for severity, text in v.events.pending:
+                if self.peers:
+                    self.mav.statustext_send(severity, text.encode("ascii", "replace"))
+            v.events.pending.clear()
+        t = v.time_s
+        if t < self._next_any:
+            return
+        if not self.peers:
+            self._next_any = t + 0.1
+            return
+        nxt = math.inf
+        for msg_id, interval in self.intervals.items():
+            if interval <= 0:
+                continue
+            due = self._due.get(msg_id, 0.0)
+            if t >= due:
+                self.send_message(msg_id)
+                due = due + interval if t - due < interval else t + interval
+                self._due[msg_id] = due
+            nxt = min(nxt, due)
+        self._next_any = nxt
+
+    def send_message(self, msg_id: int) -> bool:
+        """Send one message by id now; False if this endpoint cannot produce it."""
+        fn = self._senders.get(msg_id)
+        if fn is None:
+            return False
+        fn()
+        return True
+
+    def _make_senders(self) -> dict[int, Callable[[], None]]:
+        return {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self.send_heartbeat,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self.send_sys_status,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self.send_gps_raw,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.send_ext_state,
+            mavlink.MAVLINK_MSG_ID_HOME_POSITION: self.send_home,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.send_local_position,
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.send_global_position,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self.send_attitude,
+            mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.send_autopilot_version,
+        }
+
+    def send_heartbeat(self) -> None:
+        """HEARTBEAT as ArduPilot Copter: quadrotor, custom mode = Copter mode number."""
+        self._expire_peers()
+        v = self.vehicle
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER):
+            base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+        if v.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if v.crashed:
+            status = mavlink.MAV_STATE_EMERGENCY
+        elif v.fence_breached or v.battery_failsafe or v.holding:
+            status = mavlink.MAV_STATE_CRITICAL
+        elif v.armed:
+            status = mavlink.MAV_STATE_ACTIVE
+        else:
+            status = mavlink.MAV_STATE_STANDBY
+        self.mav.heartbeat_send(
+            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status, 3
+        )
+
+    def send_sys_status(self) -> None:
+        """SYS_STATUS with the battery and, in errors_comm, the count of malformed traffic."""
+        v = self.vehicle
+        c = self.counters
+        health = SENSORS
+        if v.prearm_failure():
+            health &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        if v.fence_breached:
+            health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
+        self.mav.sys_status_send(
+            SENSORS, SENSORS, health, 0,
+            int(v.battery_voltage_v() * 1000), int(min(v.current_a * 100, 32767)), int(v.battery_remaining_pct()),
+            0, min(c.bad + c.unknown, 65535), min(c.rejected_signature, 65535), min(c.ignored, 65535), 0, 0,
+        )
+
+    def send_gps_raw(self) -> None:
+        """GPS_RAW_INT: a 3D fix of 12 satellites at the estimated (possibly glitched) position."""
+        v = self.vehicle
+        lat, lon, alt = v.est_latlon_alt()
+        vn, ve, _ = v.dyn.state.vel_ned_m_s
+        cog = (math.degrees(math.atan2(ve, vn)) + 360.0) % 360.0
+        self.mav.gps_raw_int_send(
+            int(v.time_s * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX, int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+            80, 120, int(math.hypot(vn, ve) * 100), int(cog * 100), 12,
+        )
+
+    def send_ext_state(self) -> None:
+        """EXTENDED_SYS_STATE: landed state (on ground, taking off, in air, landing)."""
+        self.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, int(self.vehicle.phase))
+
+    def send_home(self) -> None:
+        """HOME_POSITION: the boot point, also the local frame's origin (x = y = z = 0)."""
+        v = self.vehicle
+        self.mav.home_position_send(
+            int(v.home_lat_deg * 1e7), int(v.home_lon_deg * 1e7), int(v.home_alt_amsl_m * 1000),
+            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(v.time_s * 1e6),
+        )
+
+    def send_local_position(self) -> None:
+        """LOCAL_POSITION_NED relative to home."""
+        v = self.vehicle
+        x, y, z = v.est_pos_ned_m()
+        vx, vy, vz = v.dyn.state.vel_ned_m_s
+        self.mav.local_position_ned_send(self.time_boot_ms(), x, y, z, vx, vy, vz)
+
+    def send_global_position(self) -> None:
+        """GLOBAL_POSITION_INT (altitude AMSL and relative to home, mm)."""
+        v = self.vehicle
+        lat, lon, alt = v.est_latlon_alt()
+        vx, vy, vz = v.dyn.state.vel_ned_m_s
+        hdg = int(((math.degrees(v.dyn.state.yaw_rad) + 360.0) % 360.0) * 100)
+        self.mav.global_position_int_send(
+            self.time_boot_ms(), int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+            int(-v.est_pos_ned_m()[2] * 1000), int(vx * 100), int(vy * 100), int(vz * 100), hdg,
+        )
+
+    def send_attitude(self) -> None:
+        """ATTITUDE (radians, body rates rad/s)."""
+        s = self.vehicle.dyn.state
+        p, q, r = s.rates_frd_rad_s
+        self.mav.attitude_send(self.time_boot_ms(), s.roll_rad, s.pitch_rad, s.yaw_rad, p, q, r)
+
+    def send_autopilot_version(self) -> None:
+        """AUTOPILOT_VERSION: ArduCopter 4.5.0-official-like capabilities."""
+        caps = (
+            mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+        )
+        version = (4 << 24) | (5 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
+        uid = 0x5C15_0000_0000 + self.vehicle.sysid
+        self.mav.autopilot_version_send(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, uid)
+
+    def send_ack(self, command: int, result: int, target_system: int, target_component: int) -> None:
+        """COMMAND_ACK to the sender of a command."""
+        self.mav.command_ack_send(command, result, 0, 0, target_system, target_component)
+
+
+def read_signing_key(path: str | os.PathLike[str]) -> bytes:
+    """Read a signing key file: the 32-byte key written as 64 hex characters (whitespace ignored)."""
+    from sitl.errors import SigningKeyError
+
+    try:
+        text = open(path, encoding="ascii").read().strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SigningKeyError(f"cannot read signing key {path}: {exc}") from exc
+    if len(text) != 64:
+        raise SigningKeyError(f"signing key {path} must be 64 hex characters, got {len(text)}")
+    try:
+        return bytes.fromhex(text)
+    except ValueError as exc:
+        raise SigningKeyError(f"signing key {path} is not hexadecimal") from exc
+
+
+__all__ = ["Counters", "Endpoint", "Phase", "read_signing_key"]

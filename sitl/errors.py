@@ -1,0 +1,23 @@
+"""Typed errors of the SITL package."""
+
+from __future__ import annotations
+
+
+class SitlError(Exception):
+    """Base class of every error raised by ``sitl``."""
+
+
+class ConfigError(SitlError):
+    """A bad option, file or value given by the user (the CLI exits with code 2)."""
+
+
+class SigningKeyError(ConfigError):
+    """The signing key file is missing or not 64 hexadecimal characters."""
+
+
+class FaultSpecError(ConfigError):
+    """A fault-injection entry that cannot be understood."""
+
+
+class ModelLoadError(SitlError):
+    """JSBSim could not load the aircraft model."""

@@ -1,0 +1,384 @@
+"""One simulated vehicle: flight modes, arming, takeoff/land, failsafes, battery and light, like ArduPilot Copter.
+
+No sockets here: ``sitl.endpoint`` turns MAVLink into calls on this class and its state into telemetry.
+Local frame: NED metres relative to the vehicle's own home (where it booted), as ArduPilot's EKF origin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+from sitl.config import VehicleConfig
+from sitl.control import CascadeController, Target
+from sitl.dynamics import QuadDynamics
+from sitl.geo import ne_to_latlon
+
+
+class Mode(IntEnum):
+    """ArduPilot Copter custom modes this vehicle flies."""
+
+    STABILIZE = 0
+    GUIDED = 4
+    LOITER = 5
+    RTL = 6
+    LAND = 9
+
+
+class Phase(IntEnum):
+    """Where the vehicle is; the values are MAVLink's MAV_LANDED_STATE."""
+
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER)
+#: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arming/disarming (ArduPilot's magic number)
+FORCE_MAGIC = 21196.0
+#: rotor thrust while armed on the ground (spin at idle), fraction of max
+IDLE_FRACTION = 0.05
+
+
+@dataclass
+class Faults:
+    """Injected faults currently active on this vehicle."""
+
+    gps_offset_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class Events:
+    """Text messages the vehicle wants to say (STATUSTEXT), as (MAV_SEVERITY, text)."""
+
+    pending: list[tuple[int, str]] = field(default_factory=list)
+
+    def say(self, severity: int, text: str) -> None:
+        """Queue a STATUSTEXT (severity 0 emergency ... 6 info)."""
+        self.pending.append((severity, text[:50]))
+
+
+class Vehicle:
+    """Flight logic of one quad on top of its JSBSim dynamics."""
+
+    def __init__(self, sysid: int, cfg: VehicleConfig, dyn: QuadDynamics, home_ne_m: tuple[float, float]) -> None:
+        self.sysid = sysid
+        self.cfg = cfg
+        self.dyn = dyn
+        self.ctrl = CascadeController(cfg, dyn.gravity_m_s2)
+        #: home in the fleet frame (north, east) and in geodetic terms (ground level)
+        self.home_ne_m = home_ne_m
+        self.home_lat_deg, self.home_lon_deg = ne_to_latlon(dyn.lat0_deg, dyn.lon0_deg, *home_ne_m)
+        self.home_alt_amsl_m = dyn.ground_amsl_m + cfg.airframe.cg_height_m
+        self.time_s = 0.0
+        self.mode = Mode.STABILIZE
+        self.phase = Phase.ON_GROUND
+        self.armed = False
+        self.crashed = False
+        self.target = Target()
+        self.takeoff_alt_m = 0.0
+        self.armed_on_ground_s = 0.0
+        self.last_setpoint_s = -1.0
+        self.setpoint_stream = False
+        self.holding = False
+        self.landed_for_s = 0.0
+        self.tilt_for_s = 0.0
+        self.rtl_stage = 0
+        self.fence_breached = False
+        self.battery_failsafe = False
+        self.consumed_mah = 0.0
+        self.current_a = 0.0
+        self.led_rgb = (0, 0, 0)
+        self.faults = Faults()
+        self.events = Events()
+        self.apply_wind()
+
+    # ------------------------------------------------------------------ state
+    def est_pos_ned_m(self) -> tuple[float, float, float]:
+        """Estimated position (true + any GPS glitch), local NED relative to home."""
+        p = self.dyn.state.pos_ned_m
+        o = self.faults.gps_offset_ned_m
+        return (p[0] - self.home_ne_m[0] + o[0], p[1] - self.home_ne_m[1] + o[1], p[2] + o[2])
+
+    def true_pos_ned_m(self) -> tuple[float, float, float]:
+        """True position in the local frame (home-relative NED)."""
+        p = self.dyn.state.pos_ned_m
+        return (p[0] - self.home_ne_m[0], p[1] - self.home_ne_m[1], p[2])
+
+    def est_latlon_alt(self) -> tuple[float, float, float]:
+        """Estimated (lat_deg, lon_deg, alt_amsl_m) as GPS would report it."""
+        n, e, d = self.est_pos_ned_m()
+        lat, lon = ne_to_latlon(self.home_lat_deg, self.home_lon_deg, n, e)
+        return lat, lon, self.home_alt_amsl_m - d
+
+    def battery_remaining_pct(self) -> float:
+        """Remaining charge, percent of BATT_CAPACITY."""
+        return max(0.0, 100.0 * (1.0 - self.consumed_mah / max(self.cfg.battery_capacity_mah, 1e-6)))
+
+    def battery_voltage_v(self) -> float:
+        """Pack voltage with a linear discharge curve and a small sag under load."""
+        soc = self.battery_remaining_pct() / 100.0
+        return self.cfg.battery_cells * (3.5 + 0.7 * soc) - 0.01 * self.current_a
+
+    def is_flying(self) -> bool:
+        """True while in the air (taking off, flying or landing)."""
+        return self.phase != Phase.ON_GROUND
+
+    # ------------------------------------------------------------------ config
+    def set_config(self, cfg: VehicleConfig) -> None:
+        """Replace the configuration (PARAM_SET)."""
+        self.cfg = cfg
+        self.ctrl.cfg = cfg
+        self.ctrl.speed_xy_limit_m_s = cfg.max_speed_xy_m_s
+        self.apply_wind()
+
+    def apply_wind(self) -> None:
+        """Push the steady wind (SIM_WIND_*) plus any gust into JSBSim's atmosphere."""
+        d = math.radians(self.cfg.wind_dir_deg)
+        s = self.cfg.wind_speed_m_s
+        g = self.faults.gust_ned_m_s
+        # wind FROM direction d blows TOWARDS d + 180 deg
+        self.dyn.set_wind((-s * math.cos(d) + g[0], -s * math.sin(d) + g[1], g[2]))
+
+    # ------------------------------------------------------------------ commands
+    def set_mode(self, mode_number: int) -> tuple[bool, str]:
+        """Switch flight mode; returns (accepted, reason)."""
+        try:
+            mode = Mode(mode_number)
+        except ValueError:
+            return False, f"mode {mode_number} not supported"
+        if mode == Mode.STABILIZE and self.is_flying():
+            return False, "STABILIZE is not flown by this SITL"
+        if mode in (Mode.RTL, Mode.LAND) and not self.is_flying():
+            self.mode = mode  # ArduPilot accepts it on the ground; nothing to do
+            return True, ""
+        self._enter_mode(mode)
+        return True, ""
+
+    def _enter_mode(self, mode: Mode) -> None:
+        self.mode = mode
+        self.holding = False
+        self.setpoint_stream = False
+        pos = self.est_pos_ned_m()
+        self.ctrl.speed_xy_limit_m_s = self.cfg.max_speed_xy_m_s
+        if mode in (Mode.LOITER, Mode.GUIDED):
+            self.target = Target(pos_ned_m=pos, yaw_rad=self.dyn.state.yaw_rad)
+        elif mode == Mode.LAND:
+            self.target = Target(pos_ned_m=pos)
+            if self.is_flying():
+                self.phase = Phase.LANDING
+        elif mode == Mode.RTL:
+            self.rtl_stage = 0
+            self.target = Target(pos_ned_m=(pos[0], pos[1], min(pos[2], -self.cfg.rtl_alt_m)))
+
+    def arm(self, force: bool) -> tuple[bool, str]:
+        """Arm after the pre-arm checks (skipped when forced); returns (accepted, reason)."""
+        if self.armed:
+            return True, ""
+        if not force:
+            reason = self.prearm_failure()
+            if reason:
+                return False, reason
+        self.armed = True
+        self.armed_on_ground_s = 0.0
+        self.ctrl.reset()
+        self.events.say(6, "Arming motors")
+        return True, ""
+
+    def prearm_failure(self) -> str:
+        """The first failing pre-arm check as ArduPilot words it, or '' when all pass."""
+        if not self.cfg.arming_check:
+            return ""
+        s = self.dyn.state
+        if self.crashed:
+            return "PreArm: Vehicle crashed"
+        if self.mode not in ARMABLE_MODES:
+            return f"PreArm: Mode {self.mode.name} not armable"
+        if max(abs(s.roll_rad), abs(s.pitch_rad)) > math.radians(25):
+            return "PreArm: Leaning"
+        if self.cfg.battery_capacity_mah - self.consumed_mah <= self.cfg.battery_low_mah:
+            return "PreArm: Battery below minimum"
+        if self.cfg.fence_enable and self._fence_breach(self.est_pos_ned_m()):
+            return "PreArm: Vehicle outside fence"
+        return ""
+
+    def disarm(self, force: bool) -> tuple[bool, str]:
+        """Disarm; refused in the air unless forced."""
+        if self.is_flying() and not force:
+            return False, "Disarm: vehicle is flying"
+        self._disarm("Disarming motors")
+        return True, ""
+
+    def _disarm(self, text: str) -> None:
+        if self.armed:
+            self.events.say(6, text)
+        self.armed = False
+        self.phase = Phase.ON_GROUND
+        self.holding = False
+        self.setpoint_stream = False
+
+    def takeoff(self, alt_m: float) -> tuple[bool, str]:
+        """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home; GUIDED, armed and landed only."""
+        if self.mode != Mode.GUIDED:
+            return False, "Takeoff: mode is not GUIDED"
+        if not self.armed:
+            return False, "Takeoff: not armed"
+        if self.is_flying():
+            return False, "Takeoff: already flying"
+        if not math.isfinite(alt_m) or alt_m <= 0.0:
+            return False, "Takeoff: bad altitude"
+        pos = self.est_pos_ned_m()
+        self.takeoff_alt_m = min(alt_m, self.cfg.fence_alt_max_m)
+        self.target = Target(pos_ned_m=(pos[0], pos[1], -self.takeoff_alt_m), yaw_rad=self.dyn.state.yaw_rad)
+        self.phase = Phase.TAKEOFF
+        self.ctrl.reset()
+        return True, ""
+
+    def land(self) -> tuple[bool, str]:
+        """MAV_CMD_NAV_LAND: switch to LAND."""
+        return self.set_mode(Mode.LAND)
+
+    def set_guided_target(self, target: Target, stream: bool = True) -> bool:
+        """A GUIDED setpoint (local NED, home-relative); False when not accepted (not flying GUIDED).
+
+        ``stream`` setpoints (SET_POSITION_TARGET_*) arm the setpoint-loss failsafe; a one-off
+        go-to (DO_REPOSITION) does not.
+        """
+        if self.mode != Mode.GUIDED or not self.armed or self.phase in (Phase.ON_GROUND, Phase.LANDING):
+            return False
+        self.target = target
+        self.phase = Phase.IN_AIR  # a setpoint during takeoff ends the takeoff, as in ArduPilot
+        self.ctrl.speed_up_limit_m_s = self.cfg.max_speed_up_m_s
+        self.last_setpoint_s = self.time_s
+        self.setpoint_stream = stream
+        if self.holding:
+            self.holding = False
+            self.events.say(6, "Guided: setpoints resumed")
+        return True
+
+    def set_led(self, rgb: tuple[int, int, int]) -> bool:
+        """LED_CONTROL with custom_len 3: solid colour (only with NTF_LED_OVERRIDE)."""
+        if not self.cfg.led_override:
+            return False
+        self.led_rgb = rgb
+        return True
+
+    def set_speed(self, speed_m_s: float) -> bool:
+        """MAV_CMD_DO_CHANGE_SPEED: horizontal speed limit for this flight."""
+        if not math.isfinite(speed_m_s) or speed_m_s <= 0:
+            return False
+        self.ctrl.speed_xy_limit_m_s = min(speed_m_s, self.cfg.max_speed_xy_m_s)
+        return True
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, dt: float) -> None:
+        """Advance control, physics, battery and failsafes by one physics step."""
+        self.time_s += dt
+        s = self.dyn.state
+        if self.armed and self.phase != Phase.ON_GROUND:
+            self._mode_logic(dt)
+            pos = self.est_pos_ned_m()
+            cmd = self.ctrl.update(
+                self.target, pos, s.vel_ned_m_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.rates_frd_rad_s, dt
+            )
+        elif self.armed:
+            idle = IDLE_FRACTION * self.cfg.airframe.rotor_max_thrust_n
+            cmd = [idle] * 4
+            self.armed_on_ground_s += dt
+            if self.armed_on_ground_s > self.cfg.disarm_delay_s:
+                self._disarm("Auto disarm: not taken off")
+        else:
+            cmd = [0.0, 0.0, 0.0, 0.0]
+        self.dyn.step(cmd)
+        self._battery(dt)
+        self._crash_check(dt)
+        if self.armed and self.is_flying():
+            self._failsafes()
+
+    def _mode_logic(self, dt: float) -> None:
+        cfg = self.cfg
+        pos = self.est_pos_ned_m()
+        vz = self.dyn.state.vel_ned_m_s[2]
+        if self.phase == Phase.TAKEOFF:
+            self.ctrl.speed_up_limit_m_s = cfg.takeoff_speed_m_s
+            if pos[2] <= -0.95 * self.takeoff_alt_m:
+                self.phase = Phase.IN_AIR
+                self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s
+                self.events.say(6, "Takeoff complete")
+        if self.mode == Mode.GUIDED and self.setpoint_stream and not self.holding:
+            if self.time_s - self.last_setpoint_s > cfg.guided_hold_timeout_s:
+                self.holding = True
+                self.target = Target(pos_ned_m=pos)
+                self.events.say(4, "Guided: setpoints lost, holding")
+        if self.mode == Mode.GUIDED and self.holding:
+            if self.time_s - self.last_setpoint_s > cfg.guided_land_timeout_s:
+                self.events.say(2, "Failsafe: setpoints lost, landing")
+                self._enter_mode(Mode.LAND)
+        if self.mode == Mode.RTL:
+            self._rtl_logic(pos)
+        if self.mode == Mode.LAND or (self.mode == Mode.RTL and self.rtl_stage == 2):
+            self.phase = Phase.LANDING
+            speed = cfg.max_speed_down_m_s if -pos[2] > cfg.land_slow_alt_m else cfg.land_speed_m_s
+            xy = self.target.pos_ned_m or pos
+            # hold x/y, descend at `speed` (z error kept at zero: pure velocity control on z)
+            self.target = Target(pos_ned_m=(xy[0], xy[1], pos[2]), vel_ned_m_s=(0.0, 0.0, speed))
+            # landed: pressed onto the ground, not moving, for a second
+            if -pos[2] < 0.3 and abs(vz) < 0.15:
+                self.landed_for_s += dt
+            else:
+                self.landed_for_s = 0.0
+            if self.landed_for_s > 1.0:
+                self.landed_for_s = 0.0
+                self.events.say(6, "Landed")
+                self._disarm("Disarming motors")
+
+    def _rtl_logic(self, pos: tuple[float, float, float]) -> None:
+        # stage 0: climb to RTL_ALT (or stay higher); 1: fly home; 2: land (in _mode_logic)
+        if self.rtl_stage == 0 and self.target.pos_ned_m is not None:
+            tz = self.target.pos_ned_m[2]
+            if abs(pos[2] - tz) < 0.5:
+                self.rtl_stage = 1
+                self.target = Target(pos_ned_m=(0.0, 0.0, tz))
+        if self.rtl_stage == 1 and math.hypot(pos[0], pos[1]) < 0.5:
+            self.rtl_stage = 2
+            self.target = Target(pos_ned_m=(0.0, 0.0, pos[2]))
+
+    def _battery(self, dt: float) -> None:
+        # ideal rotor power T^1.5 / sqrt(2 rho A), 9.5" props; figure of merit x motor efficiency 0.48
+        p_w = sum(t**1.5 for t in self.dyn.rotor_thrust_n) / 0.332 / 0.48
+        self.current_a = 0.3 + p_w / max(self.battery_voltage_v(), 1.0)
+        self.consumed_mah += self.current_a * dt / 3.6
+
+    def _fence_breach(self, pos: tuple[float, float, float]) -> str:
+        if math.hypot(pos[0], pos[1]) > self.cfg.fence_radius_m:
+            return "radius"
+        if -pos[2] > self.cfg.fence_alt_max_m:
+            return "altitude"
+        return ""
+
+    def _failsafes(self) -> None:
+        cfg = self.cfg
+        if cfg.fence_enable and not self.fence_breached and self.mode != Mode.LAND:
+            breach = self._fence_breach(self.est_pos_ned_m())
+            if breach:
+                self.fence_breached = True
+                self.events.say(2, f"Fence breach ({breach}): landing")
+                self._enter_mode(Mode.LAND)
+        remaining = cfg.battery_capacity_mah - self.consumed_mah
+        if not self.battery_failsafe and remaining <= cfg.battery_low_mah and self.mode != Mode.LAND:
+            self.battery_failsafe = True
+            self.events.say(2, "Battery failsafe: landing")
+            self._enter_mode(Mode.LAND)
+
+    def _crash_check(self, dt: float) -> None:
+        s = self.dyn.state
+        tilted = max(abs(s.roll_rad), abs(s.pitch_rad)) > math.radians(60)
+        self.tilt_for_s = self.tilt_for_s + dt if (tilted and self.armed) else 0.0
+        hard_hit = s.agl_m < self.cfg.airframe.cg_height_m + 0.05 and s.vel_ned_m_s[2] > 4.0
+        if not self.crashed and (self.tilt_for_s > 0.5 or hard_hit or not math.isfinite(s.pos_ned_m[2])):
+            self.crashed = True
+            self.events.say(0, "Crash: Disarming")
+            self._disarm("Disarming motors")

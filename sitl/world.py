@@ -1,0 +1,227 @@
+"""Vehicles simulated together in one process and advanced in lock step (one physics step for all).
+
+Used by each worker process of the fleet and, directly, by tests: ``World.run_for`` advances simulated
+time as fast as the CPU allows, handling whatever UDP traffic arrived before each step, so a test that
+sends a message and then runs the world is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+import selectors
+import traceback
+from dataclasses import dataclass, field
+
+from sitl.config import Origin, SimConfig, VehicleConfig
+from sitl.dynamics import QuadDynamics
+from sitl.endpoint import Endpoint
+from sitl.faults import Fault
+from sitl.vehicle import Vehicle
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """Where one vehicle lives: fleet index, MAVLink system id, UDP port, home (north, east) in metres."""
+
+    index: int
+    sysid: int
+    port: int
+    home_ne_m: tuple[float, float]
+
+
+class SimulatedCrash(RuntimeError):
+    """Raised inside a vehicle's step by the ``crash`` fault."""
+
+
+@dataclass
+class _Active:
+    fault: Fault
+    sysid: int
+    start_s: float
+    end_s: float
+
+
+@dataclass
+class Notice:
+    """Something a person running the fleet should see (failsafes, crashes)."""
+
+    t_s: float
+    sysid: int
+    severity: int
+    text: str
+
+
+@dataclass
+class World:
+    """A group of vehicles and their endpoints, stepped together."""
+
+    specs: list[VehicleSpec]
+    origin: Origin = field(default_factory=Origin)
+    vehicle_cfg: VehicleConfig = field(default_factory=VehicleConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    signing_key: bytes | None = None
+    host: str = "127.0.0.1"
+
+    def __post_init__(self) -> None:
+        self.dt_s = 1.0 / self.sim.physics_hz
+        self.time_s = 0.0
+        self.steps = 0
+        self.vehicles: dict[int, Vehicle] = {}
+        self.endpoints: dict[int, Endpoint] = {}
+        #: sysid -> reason, for vehicles whose simulation raised (they are out; the others go on)
+        self.failed: dict[int, str] = {}
+        self.notices: list[Notice] = []
+        self._scheduled: list[Fault] = []
+        self._active: list[_Active] = []
+        self._kill: set[int] = set()
+        self.sel = selectors.DefaultSelector()
+        try:
+            for spec in self.specs:
+                dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
+                                   spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe)
+                v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
+                ep = Endpoint(v, spec.port, self.host, self.signing_key)
+                self.vehicles[spec.sysid] = v
+                self.endpoints[spec.sysid] = ep
+                self.sel.register(ep.sock, selectors.EVENT_READ, ep)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> None:
+        """Handle waiting datagrams, then advance every live vehicle by one physics step."""
+        for key, _ in self.sel.select(0):
+            ep: Endpoint = key.data
+            sysid = ep.vehicle.sysid
+            try:
+                ep.poll()
+            except Exception as exc:  # noqa: BLE001 - one vehicle must never take the others down
+                self._fail(sysid, exc)
+        self.time_s += self.dt_s
+        self.steps += 1
+        if self._scheduled or self._active:
+            self._update_faults()
+        for sysid, v in list(self.vehicles.items()):
+            try:
+                if sysid in self._kill:
+                    raise SimulatedCrash("injected software crash")
+                v.step(self.dt_s)
+                if v.events.pending:
+                    for severity, text in v.events.pending:
+                        if severity <= 4:
+                            self.notices.append(Notice(self.time_s, sysid, severity, text))
+                self.endpoints[sysid].tick()
+            except Exception as exc:  # noqa: BLE001
+                self._fail(sysid, exc)
+
+    def run_for(self, duration_s: float) -> None:
+        """Advance simulated time by ``duration_s`` (as fast as possible)."""
+        n = int(round(duration_s / self.dt_s))
+        for _ in range(n):
+            self.step()
+
+    def run_until(self, predicate: object, timeout_s: float) -> bool:
+        """Step until ``predicate()`` is true or ``timeout_s`` of simulated time passed; returns the predicate."""
+        end = self.time_s + timeout_s
+        while self.time_s < end:
+            if predicate():  # type: ignore[operator]
+                return True
+            self.step()
+        return bool(predicate())  # type: ignore[operator]
+
+    def _fail(self, sysid: int, exc: BaseException) -> None:
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        at = f" at {where.filename.rsplit('/', 1)[-1]}:{where.lineno}" if where else ""
+        self.failed[sysid] = f"{type(exc).__name__}: {exc}{at}"
+        self.notices.append(Notice(self.time_s, sysid, 0, f"vehicle simulation failed: {self.failed[sysid]}"))
+        ep = self.endpoints.pop(sysid, None)
+        self.vehicles.pop(sysid, None)
+        if ep is not None:
+            try:
+                self.sel.unregister(ep.sock)
+            except (KeyError, ValueError):
+                pass
+            ep.close()
+
+    # ------------------------------------------------------------------ faults
+    def inject(self, fault: Fault) -> None:
+        """Schedule a fault (at ``fault.at_s`` of simulated time, or at once when None)."""
+        self._scheduled.append(fault)
+
+    def _update_faults(self) -> None:
+        t = self.time_s
+        due = [f for f in self._scheduled if f.at_s is None or f.at_s <= t]
+        if due:
+            self._scheduled = [f for f in self._scheduled if not (f.at_s is None or f.at_s <= t)]
+            for f in due:
+                for sysid in ([f.sysid] if f.sysid is not None else list(self.vehicles)):
+                    if sysid in self.vehicles:
+                        self._start_fault(f, sysid)
+        for a in list(self._active):
+            v = self.vehicles.get(a.sysid)
+            if v is None:
+                self._active.remove(a)
+                continue
+            if a.fault.kind == "gust":
+                x = min(max((t - a.start_s) / max(a.end_s - a.start_s, 1e-6), 0.0), 1.0)
+                k = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+                v.faults.gust_ned_m_s = tuple(k * g for g in a.fault.gust_m_s)  # type: ignore[assignment]
+                v.apply_wind()
+            if t >= a.end_s:
+                self._end_fault(a, v)
+                self._active.remove(a)
+
+    def _start_fault(self, f: Fault, sysid: int) -> None:
+        v, ep = self.vehicles[sysid], self.endpoints[sysid]
+        self.notices.append(Notice(self.time_s, sysid, 3, f"fault injected: {f.kind}"))
+        if f.kind == "crash":
+            self._kill.add(sysid)
+            return
+        if f.kind == "link_loss":
+            ep.link_down = True
+        elif f.kind == "motor":
+            v.dyn.rotor_health[f.motor] = 0.0
+        elif f.kind == "gps_glitch":
+            v.faults.gps_offset_ned_m = f.offset_m
+        permanent = f.kind == "motor" and f.duration_s == 0
+        end = math.inf if permanent else self.time_s + (f.duration_s or 5.0)
+        self._active.append(_Active(f, sysid, self.time_s, end))
+
+    def _end_fault(self, a: _Active, v: Vehicle) -> None:
+        kind = a.fault.kind
+        if kind == "link_loss":
+            self.endpoints[a.sysid].link_down = False
+        elif kind == "motor":
+            v.dyn.rotor_health[a.fault.motor] = 1.0
+        elif kind == "gps_glitch":
+            v.faults.gps_offset_ned_m = (0.0, 0.0, 0.0)
+        elif kind == "gust":
+            v.faults.gust_ned_m_s = (0.0, 0.0, 0.0)
+            v.apply_wind()
+
+    # ------------------------------------------------------------------ output
+    def snapshot(self) -> list[tuple]:
+        """Per live vehicle: (sysid, true (east, north, up) m in the fleet frame, rgb, armed, mode, crashed)."""
+        out = []
+        for sysid, v in self.vehicles.items():
+            n, e, d = v.dyn.state.pos_ned_m
+            out.append((sysid, (e, n, -d), v.led_rgb, v.armed, int(v.mode), v.crashed))
+        return out
+
+    def close(self) -> None:
+        """Close every socket (idempotent)."""
+        for ep in self.endpoints.values():
+            try:
+                self.sel.unregister(ep.sock)
+            except (KeyError, ValueError):
+                pass
+            ep.close()
+        self.endpoints.clear()
+        self.sel.close()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
