@@ -46,7 +46,7 @@ def drone_csv_text(show: Show, drone: Drone, dt_s: float = CSV_DT_S) -> str:
     pos, vel, acc = drone.trajectory.sample(t)
     rgb = np.clip(np.round(drone.lights.sample(t)), 0, 255).astype(int)
     mode = _modes(show, t, pos)
-    p, v, a = enu_to_ned(pos), enu_to_ned(vel), enu_to_ned(acc)
+    p, v, a = enu_to_ned(pos) + 0.0, enu_to_ned(vel) + 0.0, enu_to_ned(acc) + 0.0  # + 0.0: no "-0.0000"
     buf = io.StringIO()
     buf.write(",".join(CSV_COLUMNS) + "\n")
     for k in range(n):

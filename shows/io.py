@@ -115,6 +115,9 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -210,9 +213,7 @@ def _times(v: Any, name: str) -> np.ndarray:
 
 
 def _frame(d: Any) -> Frame:
-    if _get(d, "frame", "", dict) is None:
-        raise ShowFileError("frame", "missing")
-    fr = d["frame"]
+    fr = _get(d, "frame", "", dict)
     if _get(fr, "type", "frame", str) != FRAME_TYPE_V1:
         raise ShowFileError("frame.type", f"must be {FRAME_TYPE_V1!r}, got {fr['type']!r}")
     heading = _get(fr, "heading_deg", "frame", float)

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 from .compose import ComposeResult, FormationInput, compose_show, hungarian
 from .config import TRANSITION_METHODS, ComposeConfig
-from .errors import ComposeError
+from .errors import ComposeError, ComposeInputError
 
 __all__ = [
     "TRANSITION_METHODS",
     "ComposeConfig",
     "ComposeError",
+    "ComposeInputError",
     "ComposeResult",
     "FormationInput",
     "compose_show",

@@ -14,7 +14,7 @@ from shows.model import Drone, Formation, LightProgram, Show, Trajectory
 from shows.safety import CheckConfig, SafetyReport, check_show
 
 from .config import TRANSITION_METHODS, ComposeConfig
-from .errors import ComposeError
+from .errors import ComposeError, ComposeInputError
 from .geometry import auto_size_m, ground_grid, place_formation, takeoff_slots
 from .motion import Track, add_move, hold_all, move_knots
 from .transitions import apply_transition, plan_transition
@@ -54,20 +54,20 @@ def hungarian(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
 
 def _validate(formations: Sequence[FormationInput], n: int, cfg: ComposeConfig) -> None:
     if n < 1:
-        raise ComposeError("need at least one drone")
+        raise ComposeInputError("need at least one drone")
     if not formations:
-        raise ComposeError("need at least one formation")
+        raise ComposeInputError("need at least one formation")
     if cfg.transition not in TRANSITION_METHODS:
-        raise ComposeError(f"unknown transition {cfg.transition!r}; choose from {', '.join(TRANSITION_METHODS)}")
+        raise ComposeInputError(f"unknown transition {cfg.transition!r}; choose from {', '.join(TRANSITION_METHODS)}")
     if cfg.hold_s <= 0:
-        raise ComposeError("hold_s must be > 0")
+        raise ComposeInputError("hold_s must be > 0")
     if cfg.grid_spacing_m < cfg.safety.min_distance_m:
-        raise ComposeError(f"grid spacing {cfg.grid_spacing_m:g} m is below the min distance {cfg.safety.min_distance_m:g} m")
+        raise ComposeInputError(f"grid spacing {cfg.grid_spacing_m:g} m is below the min distance {cfg.safety.min_distance_m:g} m")
     if cfg.takeoff_altitude_m < cfg.safety.min_nav_altitude_m:
-        raise ComposeError("takeoff altitude must be at least the min navigation altitude")
+        raise ComposeInputError("takeoff altitude must be at least the min navigation altitude")
     for f in formations:
         if np.asarray(f.points).shape != (n, 2):
-            raise ComposeError(f"formation {f.word!r} has {np.asarray(f.points).shape} points; expected ({n}, 2)")
+            raise ComposeInputError(f"formation {f.word!r} has {np.asarray(f.points).shape} points; expected ({n}, 2)")
 
 
 def _path_stats(starts: np.ndarray, goals: np.ndarray, tracks: list[Track], t0: float, t1: float) -> tuple[float, float]:

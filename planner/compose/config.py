@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ast
+import inspect
 from dataclasses import dataclass, field
 
 from shows.model import SafetyEnvelope
@@ -54,3 +56,15 @@ class ComposeConfig:
     def formation_spacing_m(self) -> float:
         """The effective minimum distance between formation points."""
         return self.spacing_m if self.spacing_m > 0 else self.safety.min_distance_m * 2**0.5 * 1.1
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings (the string right after each field) of a dataclass, by field name."""
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for prev, node in zip(body, body[1:], strict=False):
+        if (isinstance(prev, ast.AnnAssign) and isinstance(prev.target, ast.Name) and isinstance(node, ast.Expr)
+                and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)):
+            docs[prev.target.id] = " ".join(node.value.value.split())
+    return docs

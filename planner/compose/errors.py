@@ -4,4 +4,8 @@ from __future__ import annotations
 
 
 class ComposeError(Exception):
-    """A show cannot be composed as asked (bad input, or no safe plan found); one-line message."""
+    """A show cannot be composed (no safe plan found, or bad input); one-line message."""
+
+
+class ComposeInputError(ComposeError):
+    """The formations or settings given cannot be used (the CLI exits 2)."""

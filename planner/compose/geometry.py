@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .config import ComposeConfig
-from .errors import ComposeError
+from .errors import ComposeInputError
 
 
 def ground_grid(n: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +72,7 @@ def place_formation(points_unit: np.ndarray, size_m: float, cfg: ComposeConfig) 
     """
     pts = np.asarray(points_unit, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
-        raise ComposeError("formation points must be a finite (M, 2) array")
+        raise ComposeInputError("formation points must be a finite (M, 2) array")
     spacing = cfg.formation_spacing_m()
     plane = np.stack([(pts[:, 0] - 0.5) * size_m, cfg.bottom_altitude_m + pts[:, 1] * size_m], axis=1)
     layer = assign_layers(plane, spacing)
@@ -81,7 +81,7 @@ def place_formation(points_unit: np.ndarray, size_m: float, cfg: ComposeConfig) 
     goals = np.stack([plane[:, 0], y, plane[:, 1]], axis=1)
     top = float(goals[:, 2].max())
     if top > cfg.safety.max_altitude_m:
-        raise ComposeError(f"formation reaches {top:.1f} m, above the {cfg.safety.max_altitude_m:g} m ceiling")
+        raise ComposeInputError(f"formation reaches {top:.1f} m, above the {cfg.safety.max_altitude_m:g} m ceiling")
     if float(goals[:, 2].min()) < cfg.safety.min_nav_altitude_m + spacing:
-        raise ComposeError("formation bottom is too low; raise --bottom-altitude-m")
+        raise ComposeInputError("formation bottom is too low; raise --bottom-altitude-m")
     return goals, n_layers

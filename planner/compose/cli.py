@@ -1,0 +1,165 @@
+"""``clipswarm plan``: words → formations (cached CLIP searches) → a checked show file + storyboard PNG."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import fields, replace
+from pathlib import Path
+
+from shows.model import SafetyEnvelope
+
+from .config import ComposeConfig, field_docs
+
+DEFAULT_CACHE = Path("~/.cache/clipswarm/shapes")
+#: ComposeConfig fields the command line does not expose (set in code).
+_HIDDEN = {"safety", "idle_rgb"}
+
+
+def _add_dataclass_flags(group: argparse._ArgumentGroup, cls: type, prefix: str = "") -> None:
+    docs = field_docs(cls)
+    for f in fields(cls):
+        if f.name in _HIDDEN:
+            continue
+        group.add_argument(f"--{prefix}{f.name.replace('_', '-')}", dest=f"{prefix.replace('-', '_')}{f.name}",
+                           type=type(f.default), default=f.default,
+                           help=f"{docs.get(f.name, f.name)} (default: %(default)s)")
+
+
+def build_plan_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``clipswarm plan``."""
+    from planner.cli import DEFAULT_SCORER
+    from planner.shape import add_search_arguments
+
+    p = argparse.ArgumentParser(
+        prog="clipswarm plan",
+        description="Search a formation for each word (reusing cached results), compose them into a timed, "
+        "collision-free show for --drones drones, check it, and write the show file and a storyboard PNG.",
+    )
+    p.add_argument("words", help='comma-separated words, e.g. "cat, lemon, apple"')
+    p.add_argument("--scorer", default=DEFAULT_SCORER, help="scorer spec, e.g. openclip:ViT-B-32/openai (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of every word's search (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("show.json"), help="show file to write; the storyboard goes "
+                   "beside it as <out>.png (default: %(default)s)")
+    p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="folder of cached shape results (default: %(default)s)")
+    p.add_argument("--rerun", type=Path, default=None, help="record the searches and the show to this .rrd file")
+    p.add_argument("--title", default="", help="show title (default: the words)")
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    add_search_arguments(p)
+    _add_dataclass_flags(p.add_argument_group("composition"), ComposeConfig)
+    _add_dataclass_flags(p.add_argument_group("safety envelope"), SafetyEnvelope)
+    return p
+
+
+def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
+    """Hex digest identifying one search (word, scorer, seed, settings)."""
+    blob = json.dumps({"word": word, "scorer": scorer_spec, "seed": seed, "settings": settings}, sort_keys=True)
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:20]
+
+
+def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
+    from tqdm import tqdm
+
+    from planner.colours import COLOURS
+    from planner.fileio import atomic_write_json
+    from planner.render import render_formation
+    from planner.scorers import create_scorer
+    from planner.shape import (
+        ShapeResult,
+        normalise_word,
+        pick_colour,
+        search_config_from_args,
+        search_shape_outcome,
+    )
+
+    cfg = search_config_from_args(args)
+    cache = args.cache.expanduser()
+    scorer, results = None, []
+    for word in words:
+        path = cache / f"{word.replace(' ', '_')}-{cache_key(word, args.scorer, args.seed, cfg.to_dict())}.json"
+        if path.exists():
+            results.append(ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8"))))
+            print(f"{word}: cached ({path})", file=sys.stderr)
+            continue
+        if scorer is None:
+            scorer = create_scorer(args.scorer)
+        word = normalise_word(word)
+        colour = pick_colour(scorer, word)
+        bar = tqdm(total=cfg.iterations, desc=word, unit="it", disable=args.no_progress, file=sys.stderr)
+
+        def progress(record, word=word, bar=bar, rgb=COLOURS[colour], size=scorer.image_size) -> None:
+            bar.update(1)
+            bar.set_postfix(best=f"{record.best:.4f}")
+            if recorder is not None:
+                img = render_formation(record.best_points, record.best_alpha, rgb, size)
+                recorder.log_at(f"plan/{word}/iteration", "iteration", record.iteration, lambda rr: rr.Image(img))
+                recorder.log_at(f"plan/{word}/score/best", "iteration", record.iteration,
+                                lambda rr: rr.Scalars(record.best))
+
+        try:
+            result, _ = search_shape_outcome(word, scorer, cfg, args.seed, progress, colour=colour)
+        finally:
+            bar.close()
+        atomic_write_json(path, result.to_json())
+        results.append(result)
+    return results
+
+
+def plan_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``clipswarm plan``: 0 ok, 1 no safe show / cannot write, 2 bad input."""
+    from planner.errors import PlannerError
+
+    from .errors import ComposeError, ComposeInputError
+
+    args = build_plan_parser().parse_args(argv)
+    words = [" ".join(w.split()).lower() for w in args.words.split(",")]
+    if not all(words):
+        print("clipswarm plan: empty word in the list", file=sys.stderr)
+        return 2
+    try:
+        return _run_plan(args, words)
+    except (PlannerError, ComposeInputError) as exc:
+        print(f"clipswarm plan: {exc}", file=sys.stderr)
+        return 2
+    except ComposeError as exc:
+        print(f"clipswarm plan: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"clipswarm plan: cannot write output: {exc}", file=sys.stderr)
+        return 1
+
+
+def _run_plan(args: argparse.Namespace, words: list[str]) -> int:
+    from shows.io import write_atomic, write_show
+    from shows.review import ShowRecorder
+
+    from .compose import FormationInput, compose_show
+    from .storyboard import storyboard_png
+
+    safety = SafetyEnvelope(**{f.name: getattr(args, f.name) for f in fields(SafetyEnvelope)})
+    compose_cfg = replace(ComposeConfig(), safety=safety,
+                          **{f.name: getattr(args, f.name) for f in fields(ComposeConfig) if f.name not in _HIDDEN})
+    recorder = ShowRecorder.to_file(str(args.rerun), "clipswarm-plan") if args.rerun else None
+    results = _shapes(args, words, recorder)
+    formations = [FormationInput(word=r.word, points=r.points, colour=r.colour, colour_rgb=tuple(r.colour_rgb),
+                                 prompt=r.prompt, scorer=r.scorer, score=r.score) for r in results]
+    meta = {"words": words, "seed": args.seed, "scorer_spec": args.scorer,
+            "search": results[0].settings if results else {}}
+    outcome = compose_show(formations, len(results[0].points), compose_cfg, title=args.title or ", ".join(words),
+                           meta=meta)
+    write_show(outcome.show, args.out)
+    png = args.out.with_suffix(".png")
+    write_atomic(png, storyboard_png(outcome.show))
+    for tr in outcome.transitions:
+        print(f"transition to {tr['to']}: {tr['method']}, {tr['duration_s']:.1f} s"
+              f" ({tr['straight_conflicts']} straight-line conflicts)")
+    print("\n".join(outcome.report.summary_lines()))
+    print(f"wrote {args.out} and {png}")
+    if recorder is not None:
+        recorder.log_show(outcome.show)
+        recorder.close()
+        print(f"wrote {args.rerun}")
+    return 0
