@@ -38,17 +38,26 @@ PAPER_WORDS = (
 ).split()
 
 
-def bare_encoding_rate(scorer, batch: int, repeats: int = 3) -> float:
-    """Images per second of ``scorer.encode_images`` alone on pre-rendered images of one batch."""
+def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]:
+    """Images/s of the bare encoder and of render+encode (the search objective), measured in
+    alternating rounds on the same random formations so that load from other processes hits both
+    alike; returns the medians (bare, pipeline)."""
+    from planner.shape import clip_objective
+
     pts = np.random.default_rng(0).uniform(size=(batch, 30, 2))
-    imgs = render_formations(pts, np.zeros(batch), (255, 0, 0), scorer.image_size)
+    alphas = np.zeros(batch)
+    objective = clip_objective(scorer, "A red apple shape", (255, 0, 0))
+    imgs = render_formations(pts, alphas, (255, 0, 0), scorer.image_size)
     scorer.encode_images(imgs[: min(batch, 8)])  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
+    bare, pipe = [], []
+    for _ in range(rounds):
         t = time.perf_counter()
         scorer.encode_images(imgs)
-        best = min(best, time.perf_counter() - t)
-    return batch / best
+        bare.append(batch / (time.perf_counter() - t))
+        t = time.perf_counter()
+        objective(pts, alphas)
+        pipe.append(batch / (time.perf_counter() - t))
+    return float(np.median(bare)), float(np.median(pipe))
 
 
 def baseline_score(scorer, prompt: str, rgb, m: int) -> float:
@@ -124,18 +133,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{word:<12}{result.colour:<9}{best[0]:7.3f}{best[mid - 1]:7.3f}{best[-1]:7.3f}{100 * p_w:8.2f}{base:9.3f}{dt:8.1f}", flush=True)
     aoi = float(np.mean([r["p_w"] for r in rows]))
     rate = evals / search_s
-    bare = bare_encoding_rate(scorer, min(scorer.batch_size, cfg.population))
+    bare, pipe = pipeline_vs_bare(scorer, cfg.population)
     wins = sum(r["best"][-1] > r["baseline_5_shapes"] for r in rows)
     print(f"\nAoI (average improvement it=1 -> it={cfg.iterations}): {100 * aoi:.2f} %   (paper, ViT-B-32/openai: 10.15 %)")
     print(f"seconds per word: {search_s / len(rows):.2f}   evaluations: {evals}   pipeline: {rate:.0f} evaluations/s")
-    print(f"bare encoder: {bare:.0f} images/s at batch {min(scorer.batch_size, cfg.population)}   ratio pipeline/bare: {rate / bare:.2f}")
+    print(f"N={cfg.population} formations, alternating rounds: bare encoder {bare:.0f} images/s, "
+          f"render+encode {pipe:.0f} images/s, ratio {pipe / bare:.2f}")
     print(f"search beats the 5-shape baseline on {wins}/{len(rows)} words")
     if args.montage:
         montage_png(rows, args.montage)
         print(f"montage: {args.montage}")
     if args.json:
         summary = {"scorer": scorer.id, "settings": cfg.to_dict(), "aoi": aoi, "evaluations_per_s": rate,
-                   "bare_images_per_s": bare, "seconds_per_word": search_s / len(rows), "words": rows}
+                   "bare_images_per_s": bare, "render_encode_images_per_s": pipe, "seconds_per_word": search_s / len(rows), "words": rows}
         args.json.write_text(json.dumps(summary, indent=1))
     return 0
 
