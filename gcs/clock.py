@@ -1,0 +1,59 @@
+"""The show clock: show seconds from the wall clock (times a speed-up) or from the vehicles' clocks.
+
+Flying real drones the wall clock is the truth. Rehearsing against a simulated fleet that may run
+slower than asked (a busy CPU), the show follows the vehicles' own clock (the ``time_boot_ms`` of their
+LOCAL_POSITION_NED, median over the fleet) so setpoints never run ahead of the simulation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from gcs.links import Fleet
+
+CLOCKS = ("wall", "vehicle")
+
+
+class ShowClock:
+    """Call :meth:`start` with the show time to begin at; :meth:`now` is then the show time."""
+
+    def __init__(self, fleet: Fleet, speedup: float = 1.0, source: str = "wall",
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        if source not in CLOCKS:
+            raise ValueError(f"clock must be one of {CLOCKS}, got {source!r}")
+        self.fleet, self.speedup, self.source, self._mono = fleet, speedup, source, monotonic
+        self._t0 = 0.0
+        self._wall0 = 0.0
+        self._veh0: float | None = None
+        self._last = -np.inf
+
+    def vehicle_time_s(self) -> float | None:
+        """Median of the vehicles' clocks, each extrapolated by at most 0.2 s since last heard."""
+        now = self._mono()
+        ts = [
+            st.boot_time_s + min(self.speedup * (now - st.pos_wall_s), 0.2)
+            for st in (link.state for link in self.fleet.links)
+            if st.boot_time_s is not None and now - st.pos_wall_s < 1.0
+        ]
+        return float(np.median(ts)) if ts else None
+
+    def start(self, t0_s: float) -> None:
+        """The show clock reads ``t0_s`` now."""
+        self._t0, self._wall0 = t0_s, self._mono()
+        self._veh0 = self.vehicle_time_s() if self.source == "vehicle" else None
+        self._last = t0_s
+
+    def now(self) -> float:
+        """Show seconds (never goes back)."""
+        t = None
+        if self._veh0 is not None:
+            v = self.vehicle_time_s()
+            if v is not None:
+                t = self._t0 + (v - self._veh0)
+        if t is None:
+            t = self._t0 + self.speedup * (self._mono() - self._wall0)
+        self._last = max(self._last, t)
+        return self._last

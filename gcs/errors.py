@@ -1,0 +1,60 @@
+"""Typed errors of the ground station; every message names the vehicle and, where relevant, the command."""
+
+from __future__ import annotations
+
+
+class GcsError(Exception):
+    """Base class of every error raised by ``gcs``."""
+
+
+class ConfigError(GcsError):
+    """A bad option, fleet spec, key file or value given by the user (the CLI exits with code 2)."""
+
+
+class SigningKeyError(ConfigError):
+    """The signing key file is missing or not 64 hexadecimal characters."""
+
+
+class LinkTimeout(GcsError):
+    """A vehicle was not heard from in time."""
+
+    def __init__(self, sysid: int, what: str, timeout_s: float) -> None:
+        self.sysid, self.what, self.timeout_s = sysid, what, timeout_s
+        super().__init__(f"vehicle sysid {sysid}: no {what} within {timeout_s:g} s")
+
+
+class CommandError(GcsError):
+    """A command to a vehicle failed (base of rejected and timed-out commands)."""
+
+    def __init__(self, sysid: int, command: str, detail: str) -> None:
+        self.sysid, self.command, self.detail = sysid, command, detail
+        super().__init__(f"vehicle sysid {sysid}: {command} {detail}")
+
+
+class CommandRejected(CommandError):
+    """The vehicle answered a command with a COMMAND_ACK other than ACCEPTED."""
+
+    def __init__(self, sysid: int, command: str, result: str, statustext: str = "") -> None:
+        self.result, self.statustext = result, statustext
+        why = f" ({statustext})" if statustext else ""
+        super().__init__(sysid, command, f"rejected: {result}{why}")
+
+
+class CommandTimeout(CommandError):
+    """No COMMAND_ACK after every retry."""
+
+    def __init__(self, sysid: int, command: str, attempts: int, timeout_s: float) -> None:
+        self.attempts = attempts
+        super().__init__(sysid, command, f"not acknowledged after {attempts} attempts ({timeout_s:g} s each)")
+
+
+class PreflightFailed(GcsError):
+    """Pre-flight checks refused the flight; ``report`` holds every check of every vehicle."""
+
+    def __init__(self, report: object, summary: str) -> None:
+        self.report = report
+        super().__init__(summary)
+
+
+class FlightAborted(GcsError):
+    """The flight could not start or was stopped before the show began (vehicles were left safe)."""

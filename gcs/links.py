@@ -1,0 +1,440 @@
+"""MAVLink links: one pymavlink MAVLink 2 connection (ardupilotmega dialect) per vehicle over UDP.
+
+``Link`` owns one UDP socket (``udpout:HOST:PORT``: we send first, the vehicle answers the address we
+sent from), decodes every datagram into :class:`VehicleState` and, with a key, signs what it sends and
+drops whatever is unsigned or wrongly signed. ``Fleet`` polls every link through one selector and
+tracks commands (COMMAND_LONG) until their COMMAND_ACK, retrying on timeout; failures name the vehicle
+and the command. Nothing here blocks except :meth:`Fleet.wait` / :meth:`Fleet.run_commands`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import selectors
+import socket
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.errors import CommandError, CommandRejected, CommandTimeout, ConfigError, SigningKeyError
+
+#: MAVLink signing timestamps count 10 us units since 2015-01-01 00:00 UTC
+SIGNING_EPOCH_S = 1420070400
+#: ArduPilot Copter custom mode numbers
+COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
+#: MAV_RESULT value -> name, for error messages
+RESULT_NAMES = {
+    getattr(mavlink, n): n[len("MAV_RESULT_"):] for n in dir(mavlink)
+    if n.startswith("MAV_RESULT_") and n != "MAV_RESULT_ENUM_END" and isinstance(getattr(mavlink, n), int)
+}
+CMD_NAMES = {
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: "ARM_DISARM",
+    mavlink.MAV_CMD_DO_SET_MODE: "DO_SET_MODE",
+    mavlink.MAV_CMD_NAV_TAKEOFF: "NAV_TAKEOFF",
+    mavlink.MAV_CMD_NAV_LAND: "NAV_LAND",
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: "SET_MESSAGE_INTERVAL",
+    mavlink.MAV_CMD_REQUEST_MESSAGE: "REQUEST_MESSAGE",
+}
+#: type_mask for position + velocity feed-forward (accelerations, yaw and yaw rate ignored)
+MASK_POS_VEL = 0b0000_1101_1100_0000
+
+
+def read_signing_key(path: str | Path) -> bytes:
+    """Read a key file: the 32-byte MAVLink 2 signing key as 64 hex characters (whitespace ignored).
+
+    The same format as ``clipswarm sitl --signing-key``.
+    """
+    try:
+        text = "".join(Path(path).read_text(encoding="ascii").split())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SigningKeyError(f"cannot read signing key {path}: {exc}") from exc
+    if len(text) != 64:
+        raise SigningKeyError(f"signing key {path} must be 64 hex characters, got {len(text)}")
+    try:
+        return bytes.fromhex(text)
+    except ValueError as exc:
+        raise SigningKeyError(f"signing key {path} is not hexadecimal") from exc
+
+
+_URL = re.compile(r"^udpout:([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
+
+
+def parse_fleet(specs: str | Iterable[str]) -> list[tuple[str, int]]:
+    """Fleet spec -> (host, port) per vehicle; vehicle i has system id i + 1.
+
+    ``udpout:127.0.0.1:14550+N`` means N ports from the base; several URLs may be given, comma
+    separated or as a list, in system-id order.
+    """
+    items = [s for spec in ([specs] if isinstance(specs, str) else specs) for s in spec.split(",") if s.strip()]
+    if not items:
+        raise ConfigError("--fleet: no vehicle given (e.g. udpout:127.0.0.1:14550+30)")
+    out: list[tuple[str, int]] = []
+    for item in items:
+        m = _URL.match(item.strip())
+        if not m:
+            raise ConfigError(f"--fleet: {item!r} is not udpout:HOST:PORT or udpout:HOST:PORT+N")
+        host, port, count = m.group(1), int(m.group(2)), int(m.group(3) or 1)
+        if count < 1 or port < 1 or port + count - 1 > 65535:
+            raise ConfigError(f"--fleet: {item!r} gives ports outside 1..65535 or no vehicle")
+        out += [(host, port + k) for k in range(count)]
+    if len(out) > 250:
+        raise ConfigError(f"--fleet: {len(out)} vehicles; MAVLink allows at most 250 per network")
+    return out
+
+
+@dataclass
+class VehicleState:
+    """What telemetry says about one vehicle; wall times are ``time.monotonic()`` seconds."""
+
+    sysid: int
+    heard_wall_s: float = -math.inf
+    heartbeat_wall_s: float = -math.inf
+    armed: bool = False
+    custom_mode: int = -1
+    system_status: int = 0
+    pos_ned_m: tuple[float, float, float] | None = None
+    vel_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pos_wall_s: float = -math.inf
+    #: the vehicle's own clock (time_boot_ms of LOCAL_POSITION_NED), seconds
+    boot_time_s: float | None = None
+    home_lat_lon_deg: tuple[float, float] | None = None
+    home_alt_amsl_m: float | None = None
+    #: SYS_STATUS battery_remaining, percent (None: not reported)
+    battery_pct: float | None = None
+    battery_v: float | None = None
+    #: SYS_STATUS pre-arm check bit (None: not reported)
+    prearm_ok: bool | None = None
+    #: MAV_LANDED_STATE (0 undefined, 1 on ground, 2 in air, 3 taking off, 4 landing)
+    landed_state: int = 0
+    gps_fix: int = 0
+    statustexts: deque = field(default_factory=lambda: deque(maxlen=20))
+    #: frames dropped: other system id, bad signature, bad CRC
+    dropped: int = 0
+
+    @property
+    def mode_name(self) -> str:
+        """Copter mode name (or the number)."""
+        return MODE_NAMES.get(self.custom_mode, str(self.custom_mode))
+
+    def last_text(self, since_wall_s: float = -math.inf) -> str:
+        """The latest STATUSTEXT heard after ``since_wall_s`` ('' if none)."""
+        for wall, _sev, text in reversed(self.statustexts):
+            if wall >= since_wall_s:
+                return text
+        return ""
+
+
+class Link:
+    """The MAVLink 2 link to one vehicle (system id ``sysid``) at ``udpout:host:port``."""
+
+    def __init__(self, sysid: int, host: str, port: int, signing_key: bytes | None = None,
+                 source_system: int = 255, source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
+        self.sysid = sysid
+        self.address = (host, port)
+        self.state = VehicleState(sysid)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
+        self.sock.setblocking(False)
+        self.sock.connect(self.address)
+        self.mav = mavlink.MAVLink(self, srcSystem=source_system, srcComponent=source_component)
+        self.mav.robust_parsing = True
+        self.sent = 0
+        if signing_key is not None:
+            s = self.mav.signing
+            s.secret_key = bytes(signing_key)
+            s.sign_outgoing = True
+            s.link_id = 1
+            s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+            s.allow_unsigned_callback = lambda _mav, _msg_id: False
+        self.on_ack: Callable[[Link, Any], None] | None = None
+
+    # pymavlink calls write() with every packed frame
+    def write(self, buf: bytes) -> None:
+        """Send one packed frame (errors such as 'connection refused' are left to the link timeout)."""
+        try:
+            self.sock.send(buf)
+            self.sent += 1
+        except OSError:
+            pass
+
+    def fileno(self) -> int:
+        """The socket's descriptor."""
+        return self.sock.fileno()
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()
+
+    def receive(self, now_wall_s: float) -> int:
+        """Read and decode every waiting datagram; returns the number of messages taken."""
+        n = 0
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except (BlockingIOError, InterruptedError):
+                return n
+            except OSError:  # ICMP port unreachable: nobody listens there (yet)
+                return n
+            mav = self.mav
+            mav.buf = bytearray()  # a datagram is a unit: a truncated frame must not eat the next one
+            mav.buf_index = 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except mavlink.MAVError:
+                self.state.dropped += 1
+                continue
+            for msg in msgs:
+                if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_BAD_DATA or msg.get_srcSystem() != self.sysid:
+                    self.state.dropped += 1
+                    continue
+                self._update(msg, now_wall_s)
+                n += 1
+
+    def _update(self, msg: Any, now: float) -> None:
+        st = self.state
+        st.heard_wall_s = now
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS or msg.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
+                return
+            st.heartbeat_wall_s = now
+            st.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            st.custom_mode = int(msg.custom_mode)
+            st.system_status = int(msg.system_status)
+        elif kind == "LOCAL_POSITION_NED":
+            st.pos_ned_m = (float(msg.x), float(msg.y), float(msg.z))
+            st.vel_ned_m_s = (float(msg.vx), float(msg.vy), float(msg.vz))
+            st.pos_wall_s = now
+            st.boot_time_s = msg.time_boot_ms / 1000.0
+        elif kind == "SYS_STATUS":
+            st.battery_pct = None if msg.battery_remaining < 0 else float(msg.battery_remaining)
+            st.battery_v = None if msg.voltage_battery == 0xFFFF else msg.voltage_battery / 1000.0
+            bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            st.prearm_ok = bool(msg.onboard_control_sensors_health & bit) if msg.onboard_control_sensors_present & bit else None
+        elif kind == "HOME_POSITION":
+            st.home_lat_lon_deg = (msg.latitude / 1e7, msg.longitude / 1e7)
+            st.home_alt_amsl_m = msg.altitude / 1000.0
+        elif kind == "EXTENDED_SYS_STATE":
+            st.landed_state = int(msg.landed_state)
+        elif kind == "GPS_RAW_INT":
+            st.gps_fix = int(msg.fix_type)
+        elif kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("ascii", "replace")
+            st.statustexts.append((now, int(msg.severity), text.rstrip("\x00")))
+        elif kind == "COMMAND_ACK" and self.on_ack is not None:
+            self.on_ack(self, msg)
+
+    # ------------------------------------------------------------------ sending
+    def heartbeat(self) -> None:
+        """GCS heartbeat (also tells the vehicle where to send its telemetry)."""
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+
+    def command_long(self, command: int, params: tuple[float, ...], confirmation: int = 0) -> None:
+        """COMMAND_LONG to the vehicle's autopilot (7 params)."""
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        self.mav.command_long_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p)
+
+    def setpoint(self, boot_ms: int, pos_ned_m: Iterable[float], vel_ned_m_s: Iterable[float]) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: position + velocity feed-forward, local NED."""
+        x, y, z = (float(v) for v in pos_ned_m)
+        vx, vy, vz = (float(v) for v in vel_ned_m_s)
+        self.mav.set_position_target_local_ned_send(
+            boot_ms & 0xFFFFFFFF, self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_FRAME_LOCAL_NED,
+            MASK_POS_VEL, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, 0.0, 0.0,
+        )
+
+    def led(self, rgb: Iterable[int]) -> None:
+        """LED_CONTROL custom_len 3: solid RGB (ArduPilot with NTF_LED_OVERRIDE; instance/pattern 42 as Skybrush)."""
+        r, g, b = (max(0, min(255, int(c))) for c in rgb)
+        self.mav.led_control_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, 42, 42, 3, [r, g, b] + [0] * 21)
+
+
+@dataclass
+class CommandResult:
+    """How one command to one vehicle ended."""
+
+    sysid: int
+    command: str
+    ok: bool
+    result: int | None
+    attempts: int
+    error: CommandError | None = None
+
+
+@dataclass
+class _Pending:
+    command_id: int
+    name: str
+    params: tuple[float, ...]
+    first_wall_s: float
+    sent_wall_s: float
+    attempts: int
+    done: Callable[[CommandResult], None] | None
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Timing of the links and commands (wall-clock seconds)."""
+
+    ack_timeout_s: float = 1.0
+    """Wait this long for a COMMAND_ACK before sending the command again."""
+    retries: int = 3
+    """Sends of a command after the first before giving up."""
+    heartbeat_period_s: float = 1.0
+    """GCS HEARTBEAT period."""
+    telemetry_hz: float = 10.0
+    """LOCAL_POSITION_NED rate asked of every vehicle (SET_MESSAGE_INTERVAL)."""
+
+
+class Fleet:
+    """Every link, one selector, and the commands in flight."""
+
+    def __init__(self, addresses: list[tuple[str, int]], signing_key: bytes | None = None,
+                 config: LinkConfig | None = None) -> None:
+        self.cfg = config or LinkConfig()
+        self.links: list[Link] = []
+        self.sel = selectors.DefaultSelector()
+        self.pending: dict[tuple[int, int], _Pending] = {}
+        self.finished: list[CommandResult] = []
+        self._last_heartbeat = -math.inf
+        try:
+            for i, (host, port) in enumerate(addresses):
+                link = Link(i + 1, host, port, signing_key)
+                link.on_ack = self._on_ack
+                self.links.append(link)
+                self.sel.register(link.sock, selectors.EVENT_READ, link)
+        except BaseException:
+            self.close()
+            raise
+
+    def __len__(self) -> int:
+        return len(self.links)
+
+    def link(self, sysid: int) -> Link:
+        """The link of system id ``sysid``."""
+        return self.links[sysid - 1]
+
+    def close(self) -> None:
+        """Close every socket (idempotent)."""
+        for link in self.links:
+            try:
+                self.sel.unregister(link.sock)
+            except (KeyError, ValueError):
+                pass
+            link.close()
+        self.links = []
+        self.sel.close()
+
+    def __enter__(self) -> Fleet:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ I/O
+    def poll(self, timeout_s: float = 0.0) -> int:
+        """Read whatever arrived (waiting up to ``timeout_s``), send due heartbeats, retry commands."""
+        n = 0
+        for key, _ in self.sel.select(max(0.0, timeout_s)):
+            n += key.data.receive(time.monotonic())
+        now = time.monotonic()
+        if now - self._last_heartbeat >= self.cfg.heartbeat_period_s:
+            self._last_heartbeat = now
+            for link in self.links:
+                link.heartbeat()
+        self._service(now)
+        return n
+
+    def sleep_until(self, wall_s: float) -> None:
+        """Keep polling until ``time.monotonic()`` reaches ``wall_s``."""
+        while True:
+            left = wall_s - time.monotonic()
+            if left <= 0:
+                self.poll(0.0)
+                return
+            self.poll(min(left, 0.05))
+
+    def request_streams(self) -> None:
+        """Ask every vehicle for LOCAL_POSITION_NED at the configured rate and for its home (no wait)."""
+        us = 1e6 / self.cfg.telemetry_hz
+        for link in self.links:
+            self.send_command(link.sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                              (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, us))
+            self.send_command(link.sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, (mavlink.MAVLINK_MSG_ID_HOME_POSITION,))
+
+    # ------------------------------------------------------------------ commands
+    def send_command(self, sysid: int, command_id: int, params: tuple[float, ...],
+                     done: Callable[[CommandResult], None] | None = None) -> None:
+        """Send a COMMAND_LONG now; it is retried until acknowledged, then ``done`` (if any) is called."""
+        now = time.monotonic()
+        name = CMD_NAMES.get(command_id, str(command_id))
+        if command_id == mavlink.MAV_CMD_DO_SET_MODE:
+            name = f"set mode {MODE_NAMES.get(int(params[1]), int(params[1]))}"
+        elif command_id == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            name = "arm" if params[0] > 0.5 else "disarm"
+        self.pending[(sysid, command_id)] = _Pending(command_id, name, tuple(params), now, now, 1, done)
+        self.link(sysid).command_long(command_id, params)
+
+    def set_mode(self, sysid: int, mode: str, done: Callable[[CommandResult], None] | None = None) -> None:
+        """MAV_CMD_DO_SET_MODE with a Copter custom mode (GUIDED, LAND, RTL, LOITER)."""
+        self.send_command(sysid, mavlink.MAV_CMD_DO_SET_MODE,
+                          (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_MODES[mode]), done)
+
+    def _on_ack(self, link: Link, msg: Any) -> None:
+        p = self.pending.pop((link.sysid, int(msg.command)), None)
+        if p is None:
+            return
+        if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            self.pending[(link.sysid, int(msg.command))] = p  # the final ACK is still to come
+            p.sent_wall_s = time.monotonic()
+            return
+        ok = msg.result == mavlink.MAV_RESULT_ACCEPTED
+        err = None
+        if not ok:
+            text = link.state.last_text(p.first_wall_s - 0.05)
+            err = CommandRejected(link.sysid, p.name, RESULT_NAMES.get(int(msg.result), str(msg.result)), text)
+        self._finish(CommandResult(link.sysid, p.name, ok, int(msg.result), p.attempts, err), p)
+
+    def _service(self, now: float) -> None:
+        for key, p in list(self.pending.items()):
+            if now - p.sent_wall_s < self.cfg.ack_timeout_s:
+                continue
+            if p.attempts > self.cfg.retries:
+                del self.pending[key]
+                err = CommandTimeout(key[0], p.name, p.attempts, self.cfg.ack_timeout_s)
+                self._finish(CommandResult(key[0], p.name, False, None, p.attempts, err), p)
+                continue
+            p.attempts += 1
+            p.sent_wall_s = now
+            self.link(key[0]).command_long(p.command_id, p.params, confirmation=min(p.attempts - 1, 255))
+
+    def _finish(self, result: CommandResult, p: _Pending) -> None:
+        self.finished.append(result)
+        if p.done is not None:
+            p.done(result)
+
+    def run_commands(self, requests: list[tuple[int, int, tuple[float, ...]]]) -> dict[int, CommandResult]:
+        """Send (sysid, command_id, params) to many vehicles at once; wait for every ACK or give-up."""
+        results: dict[int, CommandResult] = {}
+        for sysid, cmd, params in requests:
+            self.send_command(sysid, cmd, params, done=lambda r: results.__setitem__(r.sysid, r))
+        while len(results) < len(requests):
+            self.poll(0.02)
+        return results
+
+    def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Poll until ``predicate()`` holds or ``timeout_s`` passes; returns the predicate."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.poll(0.02)
+        return bool(predicate())

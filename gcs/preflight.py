@@ -1,0 +1,139 @@
+"""Pre-flight: every drone of the show present, armable, battery sufficient, and within the takeoff
+tolerance (3 m, Skybrush's SHOW_TAKEOFF_ERR) of its home in the show; a report, and a refusal."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.frames import FrameMap, homes_fitted, homes_from_origin
+from gcs.links import Fleet
+from shows.model import Show
+
+
+@dataclass(frozen=True)
+class PreflightConfig:
+    """Pre-flight limits."""
+
+    home_tolerance_m: float = 3.0
+    """A vehicle must stand this close to its home in the show (horizontal distance)."""
+    min_battery_pct: float = 50.0
+    """Remaining battery below this refuses the flight."""
+    connect_timeout_s: float = 10.0
+    """Wait this long (wall clock) for every vehicle's heartbeat, position and home."""
+
+
+@dataclass
+class VehicleCheck:
+    """Checks of one vehicle; ``problems`` empty means ready."""
+
+    sysid: int
+    present: bool = False
+    mode: str = ""
+    armed: bool = False
+    battery_pct: float | None = None
+    prearm_ok: bool | None = None
+    home_error_m: float | None = None
+    problems: list[str] = field(default_factory=list)
+
+
+@dataclass
+class PreflightReport:
+    """All checks; ``frame`` maps local NED to the show frame (None when homes were unknown)."""
+
+    vehicles: list[VehicleCheck]
+    frame: FrameMap | None
+    origin: str
+
+    @property
+    def ok(self) -> bool:
+        """True when every vehicle passed."""
+        return all(not v.problems for v in self.vehicles)
+
+    def summary(self) -> str:
+        """One line: how many passed and the first problems."""
+        bad = [v for v in self.vehicles if v.problems]
+        if not bad:
+            return f"pre-flight: all {len(self.vehicles)} vehicles ready"
+        first = "; ".join(f"sysid {v.sysid}: {v.problems[0]}" for v in bad[:3])
+        more = f" (+{len(bad) - 3} more)" if len(bad) > 3 else ""
+        return f"pre-flight refused: {len(bad)} of {len(self.vehicles)} vehicles not ready: {first}{more}"
+
+    def table(self) -> str:
+        """A text table, one line per vehicle."""
+        lines = [f"{'sysid':>5} {'mode':<9} {'batt%':>6} {'home err m':>10}  status"]
+        for v in self.vehicles:
+            b = "-" if v.battery_pct is None else f"{v.battery_pct:.0f}"
+            h = "-" if v.home_error_m is None else f"{v.home_error_m:.2f}"
+            lines.append(f"{v.sysid:>5} {v.mode or '-':<9} {b:>6} {h:>10}  {'; '.join(v.problems) or 'ready'}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """JSON-ready form."""
+        return {"ok": self.ok, "origin": self.origin, "vehicles": [dict(vars(v)) for v in self.vehicles]}
+
+
+def _ready(fleet: Fleet) -> bool:
+    return all(
+        link.state.heartbeat_wall_s > -math.inf and link.state.pos_ned_m is not None
+        and link.state.home_lat_lon_deg is not None and link.state.battery_pct is not None
+        for link in fleet.links
+    )
+
+
+def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = None,
+                  origin_lat_lon_deg: tuple[float, float] | None = None) -> PreflightReport:
+    """Wait for telemetry from every vehicle (up to the connect timeout), then check each one.
+
+    The show frame is anchored at ``origin_lat_lon_deg``, else at the show's geodetic origin, else
+    fitted to the show's homes (see :func:`gcs.frames.homes_fitted`).
+    """
+    cfg = config or PreflightConfig()
+    n = show.drone_count
+    fleet.request_streams()
+    fleet.wait(lambda: _ready(fleet), cfg.connect_timeout_s)
+    checks = [VehicleCheck(link.sysid) for link in fleet.links]
+    if len(fleet) != n:
+        for c in checks:
+            c.problems.append(f"the fleet has {len(fleet)} vehicles, the show {n} drones")
+    homes_show = np.array([d.home_m for d in show.drones], dtype=np.float64)
+    heading = show.frame.heading_deg
+    for c, link in zip(checks, fleet.links, strict=True):
+        st = link.state
+        c.present = st.heartbeat_wall_s > -math.inf
+        if not c.present:
+            c.problems.append(f"no heartbeat within {cfg.connect_timeout_s:g} s")
+            continue
+        c.mode, c.armed, c.battery_pct, c.prearm_ok = st.mode_name, st.armed, st.battery_pct, st.prearm_ok
+        if st.armed or st.landed_state not in (0, 1):
+            c.problems.append("already armed or flying")
+        if st.prearm_ok is False:
+            c.problems.append("not armable: " + (st.last_text() or "pre-arm checks fail"))
+        if st.battery_pct is None:
+            c.problems.append("battery not reported")
+        elif st.battery_pct < cfg.min_battery_pct:
+            c.problems.append(f"battery {st.battery_pct:.0f}% < {cfg.min_battery_pct:g}%")
+        if st.pos_ned_m is None:
+            c.problems.append("no LOCAL_POSITION_NED")
+        if st.home_lat_lon_deg is None:
+            c.problems.append("no HOME_POSITION")
+    frame, origin = None, "unknown"
+    known = all(link.state.home_lat_lon_deg is not None and link.state.pos_ned_m is not None for link in fleet.links)
+    if known and len(fleet) == n:
+        ll = np.array([link.state.home_lat_lon_deg for link in fleet.links])
+        if origin_lat_lon_deg is not None:
+            homes, origin = homes_from_origin(ll, *origin_lat_lon_deg, heading), "given"
+        elif show.frame.origin_lat_deg is not None:
+            homes = homes_from_origin(ll, show.frame.origin_lat_deg, show.frame.origin_lon_deg, heading)
+            origin = "show"
+        else:
+            homes, origin = homes_fitted(ll, homes_show, heading), "fitted to the show's homes"
+        frame = FrameMap(homes, heading)
+        for i, (c, link) in enumerate(zip(checks, fleet.links, strict=True)):
+            here = frame.ned_to_enu(i, np.array(link.state.pos_ned_m))
+            c.home_error_m = float(np.hypot(*(here[:2] - homes_show[i, :2])))
+            if c.home_error_m > cfg.home_tolerance_m:
+                c.problems.append(f"{c.home_error_m:.1f} m from its show home (> {cfg.home_tolerance_m:g} m)")
+    return PreflightReport(checks, frame, origin)

@@ -1,0 +1,47 @@
+"""Real SITL vehicles (``sitl.world.World``: JSBSim + MAVLink over UDP) stepped in a background thread,
+paced at ``speedup`` x real time, for the ground-station tests. The GCS talks to them only over UDP."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from sitl.config import VehicleConfig
+from sitl.world import VehicleSpec, World
+
+
+class SitlThread:
+    """Vehicles sysid 1..n on ports base..base+n-1 with homes (north, east); ``with`` starts and stops them."""
+
+    def __init__(self, homes_ne_m: list[tuple[float, float]], base_port: int, speedup: float = 4.0,
+                 signing_key: bytes | None = None, vehicle: VehicleConfig | None = None) -> None:
+        specs = [VehicleSpec(i, i + 1, base_port + i, h) for i, h in enumerate(homes_ne_m)]
+        self.world = World(specs, vehicle_cfg=vehicle or VehicleConfig(), signing_key=signing_key)
+        self.speedup = speedup
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="sitl", daemon=True)
+
+    def _run(self) -> None:
+        wall0 = time.monotonic()
+        w = self.world
+        while not self._stop.is_set():
+            with self._lock:
+                w.step()
+            ahead = w.time_s / self.speedup - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+
+    def call(self, fn):  # noqa: ANN001, ANN201 - run fn(world) between two steps
+        """Run ``fn(world)`` between two physics steps (fault injection, inspection)."""
+        with self._lock:
+            return fn(self.world)
+
+    def __enter__(self) -> SitlThread:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self.world.close()
