@@ -104,7 +104,8 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
         finally:
             bar.close()
         atomic_write_json(path, result.to_json())
-        results.append(result)
+        # compose from what the cache holds (points rounded to 1e-6), so a rerun gives the same show
+        results.append(ShapeResult.from_json(result.to_json()))
     return results
 
 

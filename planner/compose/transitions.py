@@ -113,8 +113,11 @@ def _orca(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -> tuple[np
             break
         speed = np.minimum(np.sqrt(2 * a_max * 0.7 * dn), dn / dt)
         pref = d / np.maximum(dn, 1e-9)[:, None] * speed[:, None]
+        # the padding fades out over the last metres, so goals only min distance apart stay reachable
+        r_i = env.min_distance_m / 2 * (1 + cfg.orca_padding * np.clip(dn / 5.0, 0.0, 1.0))
         for i in range(n):
             sim.setAgentPrefVelocity(i, tuple(float(x) for x in pref[i]))
+            sim.setAgentRadius(i, float(r_i[i]))
         sim.doStep()
         new_v = np.array([sim.getAgentVelocity(i) for i in range(n)])
         dv = new_v - vel
