@@ -1,0 +1,110 @@
+"""Rebuild the embedded scorer from nothing: icons -> dataset -> training -> checkpoint.
+
+    .venv/bin/python -m planner.training.build            # writes planner/embedded/<name>.safetensors
+
+Seeded; about 35-45 minutes on 2 CPU cores (the download takes seconds). The dataset is cached in
+``--cache`` (default ``~/.cache/clipswarm``); npm must be on PATH for the first run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from planner.training.dataset import DatasetConfig
+from planner.training.icons import default_cache_dir
+from planner.training.samples import SampleConfig
+from planner.training.train import TrainConfig
+
+EMBEDDED_DIR = Path(__file__).resolve().parents[1] / "embedded"
+
+
+def _parser() -> argparse.ArgumentParser:
+    t, d = TrainConfig(), DatasetConfig()
+    p = argparse.ArgumentParser(
+        prog="python -m planner.training.build",
+        description="Train the embedded contour CLIP scorer from the pinned Iconify sets.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--name", default=t.model_name, help="model config name (planner/embedded/configs/NAME.json)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="checkpoint path (default planner/embedded/NAME.safetensors)")
+    p.add_argument("--cache", type=Path, default=default_cache_dir(), help="download and dataset cache")
+    p.add_argument("--config-dir", type=Path, default=EMBEDDED_DIR / "configs", help="open_clip config folder")
+    p.add_argument("--steps", type=int, default=t.steps, help="training steps")
+    p.add_argument("--batch-size", type=int, default=t.batch_size, help="batch size")
+    p.add_argument("--lr", type=float, default=t.lr, help="peak learning rate")
+    p.add_argument("--seed", type=int, default=t.seed, help="seed of the split, the samples and the weights")
+    p.add_argument("--threads", type=int, default=t.threads, help="torch threads")
+    p.add_argument("--limit-per-set", type=int, default=d.limit_per_set,
+                   help="use at most this many named icons per set (0: all; for smoke tests)")
+    p.add_argument("--words", default="", help="comma-separated words to keep (empty: all; for smoke tests)")
+    p.add_argument("--workers", type=int, default=d.workers, help="processes rendering the icons")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry: returns the exit code (2 for bad input)."""
+    args = _parser().parse_args(argv)
+    from planner.errors import PlannerError
+
+    if args.steps < 1 or args.batch_size < 8:
+        print("build: --steps must be >= 1 and --batch-size >= 8", file=sys.stderr)
+        return 2
+    if not (args.config_dir / f"{args.name}.json").is_file():
+        print(f"build: no model config {args.config_dir / (args.name + '.json')}", file=sys.stderr)
+        return 2
+    out = args.out or (EMBEDDED_DIR / f"{args.name}.safetensors")
+    log = None if args.quiet else (lambda msg: print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True))
+    try:
+        run(args, out, log)
+    except PlannerError as exc:
+        print(f"build: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def run(args: argparse.Namespace, out: Path, log) -> dict:
+    """Build the dataset, train, evaluate on the validation split and save; returns the sidecar metadata."""
+    from planner.training.dataset import build_dataset
+    from planner.training.train import config_dict, save_checkpoint, train
+
+    t0 = time.time()
+    dcfg = DatasetConfig(
+        seed=args.seed,
+        limit_per_set=args.limit_per_set,
+        words=frozenset(w.strip() for w in args.words.split(",") if w.strip()),
+        workers=args.workers,
+    )
+    ds = build_dataset(args.cache, dcfg)
+    if log:
+        log(f"dataset: {ds.stats} ({time.time() - t0:.0f} s)")
+    tcfg = TrainConfig(model_name=args.name, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
+                       seed=args.seed, threads=args.threads)
+    scfg = SampleConfig()
+    ds_path = args.cache / f"dataset-seed{args.seed}.pkl"
+    ds_path.parent.mkdir(parents=True, exist_ok=True)
+    ds.save(ds_path)
+    model, history = train(ds, args.config_dir, tcfg, scfg, log)
+    meta = {
+        "model": args.name,
+        "config": config_dict(tcfg, scfg),
+        "dataset": {**dataclasses.asdict(dcfg), "words": sorted(dcfg.words), "stats": ds.stats},
+        "vocabulary": ds.vocabulary("train"),
+        "word_colours": ds.word_colours,
+        "history": history,
+        "build_s": round(time.time() - t0, 1),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(model, out, meta)
+    if log:
+        log(f"saved {out} ({out.stat().st_size / 1e6:.1f} MB) after {time.time() - t0:.0f} s")
+    return meta
+
+
+if __name__ == "__main__":
+    sys.exit(main())

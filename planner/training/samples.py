@@ -1,0 +1,130 @@
+"""Training images that look like what the planner renders.
+
+Each silhouette becomes a pool of binary masks drawn by the planner's own renderer
+(:func:`planner.render.render_formations`, the α-shape filled on white) or its canvas mapping
+(:class:`planner.render.Canvas`, for exact polygons), at the scorer's image size:
+
+* ``silhouette``: the clean outline polygon;
+* ``outline``: M robots evenly on the outline (:func:`planner.contour.resample_closed`, M = 30 most
+  often), joined in order, as the planner's final contour;
+* ``outline-alpha``: the same robots' α-shape at a random α (coarser, more convex);
+* ``mixed``: some robots on the outline, the rest inside, α-shape at a random α;
+* ``zoom``: a close-up that fills most of the frame (teaches the object's colour).
+
+Masks are coloured only at batch time (``colourise``), so one pool serves every colour.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.path import Path as MplPath
+from PIL import Image, ImageDraw
+
+from planner.contour import resample_closed
+from planner.render import Canvas, render_formations
+
+KINDS: tuple[str, ...] = ("silhouette", "outline", "outline-alpha", "mixed", "zoom")
+
+
+@dataclass(frozen=True)
+class SampleConfig:
+    """How many and which masks each silhouette gets."""
+
+    image_px: int = 64
+    #: Variants per silhouette, by kind (same order as :data:`KINDS`).
+    per_kind: tuple[int, ...] = (2, 4, 2, 3, 1)
+    m_choices: tuple[int, ...] = (30, 30, 30, 20, 25, 40, 50)
+    alpha_range: tuple[float, float] = (0.4, 4.0)
+    scale_range: tuple[float, float] = (0.72, 1.0)
+    rotate_deg: float = 12.0
+    jitter: float = 0.006
+
+
+def place(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> np.ndarray:
+    """Random similarity transform of a normalised ring (longer side 1) that stays inside the unit square."""
+    pts = ring.astype(np.float64) - 0.5
+    if rng.random() < 0.5:
+        pts[:, 0] = -pts[:, 0]
+        pts = pts[::-1]  # keep counter-clockwise
+    th = np.deg2rad(rng.uniform(-cfg.rotate_deg, cfg.rotate_deg))
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    pts = pts @ rot.T
+    span = float((pts.max(axis=0) - pts.min(axis=0)).max())
+    pts = pts * (rng.uniform(*cfg.scale_range) / max(span, 1e-9))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    shift = rng.uniform(-lo, 1.0 - hi) if np.all(hi - lo <= 1.0) else 0.5 - (lo + hi) / 2
+    return pts + shift
+
+
+def polygon_mask(ring: np.ndarray, size_px: int) -> np.ndarray:
+    """The polygon ``ring`` (unit square, y up) filled as the planner's renderer fills it: (size, size) bool."""
+    img = Image.new("L", (size_px, size_px), 0)
+    ImageDraw.Draw(img).polygon([tuple(p) for p in Canvas(size_px).to_pixels(ring).tolist()], fill=255)
+    return np.asarray(img) >= 128
+
+
+def inside_points(ring: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` points uniform inside the polygon (rejection sampling in its bounding box)."""
+    path = MplPath(ring)
+    lo, hi = ring.min(axis=0), ring.max(axis=0)
+    out = np.empty((0, 2))
+    for _ in range(50):
+        cand = rng.uniform(lo, hi, size=(max(4 * n, 16), 2))
+        out = np.vstack([out, cand[path.contains_points(cand)]])
+        if len(out) >= n:
+            return out[:n]
+    return np.vstack([out, rng.choice(ring, n - len(out))])[:n] if len(out) < n else out[:n]
+
+
+def masks_for(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> tuple[np.ndarray, np.ndarray]:
+    """All variants of one silhouette: masks (V, S, S) bool and their kind indices (V,)."""
+    s = cfg.image_px
+    masks: list[np.ndarray] = []
+    kinds: list[int] = []
+    alpha_pts: list[np.ndarray] = []
+    alphas: list[float] = []
+    for kind, count in zip(KINDS, cfg.per_kind, strict=True):
+        for _ in range(count):
+            placed = place(ring, rng, cfg)
+            if kind == "silhouette":
+                masks.append(polygon_mask(placed, s))
+                kinds.append(KINDS.index(kind))
+                continue
+            if kind == "zoom":
+                zoom = rng.uniform(2.0, 3.5)
+                centre = inside_points(placed, 1, rng)[0]
+                masks.append(polygon_mask((placed - centre) * zoom + 0.5, s))
+                kinds.append(KINDS.index(kind))
+                continue
+            m = int(rng.choice(cfg.m_choices))
+            start = int(rng.integers(len(placed)))
+            if kind == "mixed":
+                k = int(rng.integers(m // 3, m))
+                pts = np.vstack([resample_closed(placed, k, start=start), inside_points(placed, m - k, rng)])
+            else:
+                pts = resample_closed(placed, m, start=start)
+            pts = pts + rng.normal(0.0, cfg.jitter, size=pts.shape)
+            if kind == "outline":
+                masks.append(polygon_mask(pts, s))
+                kinds.append(KINDS.index(kind))
+            else:
+                alpha_pts.append(pts)
+                alphas.append(float(rng.uniform(*cfg.alpha_range)))
+                kinds.append(KINDS.index(kind))
+                masks.append(np.zeros((s, s), dtype=bool))  # filled below, in one batch per M
+    pending = [i for i, k in enumerate(kinds) if KINDS[k] in ("outline-alpha", "mixed")]
+    for j, i in enumerate(pending):
+        img = render_formations(alpha_pts[j][None], np.array([alphas[j]]), (0, 0, 0), s)[0]
+        masks[i] = img[..., 0] < 128
+    return np.stack(masks), np.asarray(kinds, dtype=np.int8)
+
+
+def colourise(masks: np.ndarray, rgb: np.ndarray, rng: np.random.Generator, jitter: int = 10) -> np.ndarray:
+    """Masks (B, S, S) bool and fill colours (B, 3) uint8 -> images (B, S, S, 3) uint8 on white."""
+    rgb = rgb.astype(np.int16) + rng.integers(-jitter, jitter + 1, size=rgb.shape)
+    rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+    out = np.full((*masks.shape, 3), 255, dtype=np.uint8)
+    out[masks] = np.repeat(rgb, masks.reshape(len(masks), -1).sum(axis=1), axis=0)
+    return out

@@ -1,0 +1,214 @@
+"""Contrastive training of the embedded scorer with open_clip's own model and ``ClipLoss``.
+
+Batches are class-unique (every word at most once per batch, so the contrastive loss has no false
+negatives from repeated words), class-balanced (each word equally likely, each of its icons
+equally likely), and mix three caption kinds:
+
+* ``"A {colour} {word} shape"`` and other colour templates, the mask filled with that colour;
+* bare captions (``"{word}"``, ``"A {word} shape"`` …), the mask filled with the object's real colour
+  (from the colour emoji; a random basic colour where none is known);
+* a few solid colour images captioned by the colour name (the paper's colour set 𝒞).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.colours import COLOUR_NAMES, COLOURS
+from planner.training.dataset import SilhouetteDataset
+from planner.training.names import caption_words
+from planner.training.samples import KINDS, SampleConfig, colourise, masks_for
+
+COLOUR_TEMPLATES: tuple[str, ...] = (
+    "A {c} {w} shape",
+    "A {c} {w} shape",
+    "a {c} {w}",
+    "{c} {w}",
+    "a {c} {w} silhouette",
+    "A {c} shape of a {w}",
+)
+BARE_TEMPLATES: tuple[str, ...] = ("{w}", "{w}", "A {w} shape", "a {w}", "a {w} silhouette", "the shape of a {w}")
+SOLID_TEMPLATES: tuple[str, ...] = ("{c}", "the colour {c}", "a {c} image", "{c} colour")
+PALETTE = np.asarray([COLOURS[c] for c in COLOUR_NAMES], dtype=np.uint8)
+ZOOM = KINDS.index("zoom")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training schedule (seeded: the same config and data give the same weights on the same machine)."""
+
+    model_name: str = "clipswarm-contour-rn64"
+    steps: int = 2400
+    batch_size: int = 256
+    lr: float = 1.5e-3
+    weight_decay: float = 0.1
+    warmup_steps: int = 150
+    seed: int = 0
+    threads: int = 2
+    p_colour_caption: float = 0.5
+    p_alt_word: float = 0.25
+    solids_per_batch: int = 4
+
+
+@dataclass
+class MaskPool:
+    """Packed masks of every training silhouette: ``bits`` (N, S*S/8) uint8, ``icon``/``kind`` (N,)."""
+
+    bits: np.ndarray
+    icon: np.ndarray
+    kind: np.ndarray
+    size_px: int
+
+    def masks(self, rows: np.ndarray) -> np.ndarray:
+        """Unpacked masks (len(rows), S, S) bool."""
+        s = self.size_px
+        return np.unpackbits(self.bits[rows], axis=1)[:, : s * s].reshape(-1, s, s).astype(bool)
+
+
+def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, seed: int) -> MaskPool:
+    """Render every variant of the given silhouettes (see :mod:`planner.training.samples`)."""
+    rng = np.random.default_rng(seed)
+    bits, icon, kind = [], [], []
+    for i in indices:
+        masks, kinds = masks_for(ds.rings[i], rng, cfg)
+        bits.append(np.packbits(masks.reshape(len(masks), -1), axis=1))
+        icon.append(np.full(len(masks), i, dtype=np.int64))
+        kind.append(kinds)
+    return MaskPool(np.concatenate(bits), np.concatenate(icon), np.concatenate(kind), cfg.image_px)
+
+
+def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.ndarray], words: list[str],
+                   icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator):
+    """One class-unique batch: images (B, S, S, 3) uint8 and captions."""
+    n_words = cfg.batch_size - cfg.solids_per_batch
+    chosen = rng.choice(len(words), size=min(n_words, len(words)), replace=False)
+    rows, fills, captions = [], [], []
+    for wi in chosen:
+        w = words[wi]
+        icon = int(rng.choice(icons_of[w]))
+        natural = int(ds.colours[icon]) if ds.colours[icon] >= 0 else ds.word_colours.get(w, -1)
+        word = w
+        alts = caption_words(w)
+        if len(alts) > 1 and rng.random() < cfg.p_alt_word:
+            word = str(rng.choice(alts[1:]))
+        options = rows_of[icon]
+        use_colour = rng.random() < (cfg.p_colour_caption if natural >= 0 else 0.7)
+        if use_colour or natural < 0:
+            options = options[pool.kind[options] != ZOOM]
+        rows.append(int(rng.choice(options)))
+        if use_colour:
+            c = int(rng.integers(len(COLOUR_NAMES)))
+            captions.append(str(rng.choice(COLOUR_TEMPLATES)).format(c=COLOUR_NAMES[c], w=word))
+        else:
+            c = natural if natural >= 0 else int(rng.integers(len(COLOUR_NAMES)))
+            captions.append(str(rng.choice(BARE_TEMPLATES)).format(w=word))
+        fills.append(c)
+    images = colourise(pool.masks(np.asarray(rows)), PALETTE[np.asarray(fills)], rng)
+    solid = rng.choice(len(COLOUR_NAMES), size=cfg.solids_per_batch, replace=False)
+    solid_imgs = np.broadcast_to(PALETTE[solid][:, None, None, :], (len(solid), pool.size_px, pool.size_px, 3))
+    captions += [str(rng.choice(SOLID_TEMPLATES)).format(c=COLOUR_NAMES[c]) for c in solid]
+    return np.concatenate([images, solid_imgs]), captions
+
+
+def train(
+    ds: SilhouetteDataset,
+    config_dir: Path,
+    cfg: TrainConfig = TrainConfig(),  # noqa: B008
+    sample_cfg: SampleConfig = SampleConfig(),  # noqa: B008
+    log: Callable[[str], None] | None = None,
+):
+    """Train the embedded model from scratch on the ``train`` split; returns ``(model, history)``."""
+    import torch
+
+    from planner.torchcompat import import_open_clip
+
+    open_clip = import_open_clip()
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
+    rng = np.random.default_rng(cfg.seed)
+    open_clip.add_model_config(config_dir)
+    model, _, preprocess = open_clip.create_model_and_transforms(cfg.model_name, pretrained=None)
+    tokenizer = open_clip.get_tokenizer(cfg.model_name)
+    mean, std = _normalisation(preprocess)
+    mean_t = torch.tensor(mean).view(1, 3, 1, 1)
+    std_t = torch.tensor(std).view(1, 3, 1, 1)
+
+    t0 = time.time()
+    train_idx = ds.indices("train")
+    pool = build_pool(ds, train_idx, sample_cfg, cfg.seed)
+    rows_of = {int(i): np.flatnonzero(pool.icon == i) for i in train_idx}
+    words = ds.vocabulary("train")
+    icons_of = {w: np.asarray([i for i in train_idx if ds.words[i] == w]) for w in words}
+    if log:
+        log(f"pool: {len(pool.icon)} masks of {len(train_idx)} silhouettes, {len(words)} words, {time.time() - t0:.0f} s")
+
+    decay = [p for n, p in model.named_parameters() if p.ndim >= 2 and "logit_scale" not in n]
+    no_decay = [p for n, p in model.named_parameters() if p.ndim < 2 or "logit_scale" in n]
+    opt = torch.optim.AdamW(
+        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+        lr=cfg.lr, betas=(0.9, 0.98), eps=1e-6,
+    )
+    loss_fn = open_clip.ClipLoss()
+    history = []
+    model.train()
+    t_train = time.time()
+    for step in range(cfg.steps):
+        lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) * 0.5 * (1 + math.cos(math.pi * step / cfg.steps))
+        for g in opt.param_groups:
+            g["lr"] = lr
+        images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng)
+        x = torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
+        x = (x - mean_t) / std_t
+        out = model(x, tokenizer(captions))
+        img_f, txt_f, scale = (out["image_features"], out["text_features"], out["logit_scale"]) if isinstance(
+            out, dict) else out[:3]
+        loss = loss_fn(img_f, txt_f, scale)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            model.logit_scale.clamp_(0, math.log(100))
+        if step % 50 == 0 or step == cfg.steps - 1:
+            rate = (step + 1) * cfg.batch_size / (time.time() - t_train)
+            history.append({"step": step, "loss": float(loss), "lr": lr, "img_per_s": rate})
+            if log:
+                log(f"step {step}/{cfg.steps} loss {float(loss):.3f} lr {lr:.2e} {rate:.0f} img/s")
+    model.eval()
+    return model, history
+
+
+def _normalisation(preprocess) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    for step in getattr(preprocess, "transforms", []):
+        if type(step).__name__ == "Normalize":
+            return tuple(float(v) for v in step.mean), tuple(float(v) for v in step.std)
+    raise ValueError("preprocess has no Normalize step")
+
+
+def save_checkpoint(model, path: Path, meta: dict) -> None:
+    """Weights as fp16 safetensors (integer buffers kept) plus a ``.json`` sidecar, both written atomically."""
+    import torch
+    from safetensors.torch import save_file
+
+    state = {
+        k: (v.detach().to(torch.float16) if v.is_floating_point() else v.detach()).contiguous()
+        for k, v in model.state_dict().items()
+    }
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(state, str(tmp))
+    tmp.replace(path)
+    side = path.with_suffix(".json")
+    tmp = side.with_name(side.name + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=1, default=str), encoding="utf-8")
+    tmp.replace(side)
+
+
+def config_dict(cfg: TrainConfig, sample_cfg: SampleConfig) -> dict:
+    """Both configs as plain JSON-able dicts."""
+    return {"train": asdict(cfg), "samples": asdict(sample_cfg)}

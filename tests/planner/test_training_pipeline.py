@@ -1,0 +1,157 @@
+"""The embedded scorer's training pipeline on a handful of hand-written icons (no download)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.colours import COLOUR_NAMES
+from planner.training import icons as icon_sets
+from planner.training.dataset import DatasetConfig, build_dataset, word_colour_votes
+from planner.training.names import caption_words, head_word, singular
+from planner.training.raster import silhouette
+from planner.training.samples import KINDS, SampleConfig, masks_for, polygon_mask
+
+HEART = "M12 21 L3 12 C0 8 3 3 7.5 3 C10 3 12 5 12 7 C12 5 14 3 16.5 3 C21 3 24 8 21 12 Z"
+HOUSE = "M12 2 L22 11 L19 11 L19 22 L5 22 L5 11 L2 11 Z"
+STAR = "M12 1 L15 9 L23 9 L16.5 14 L19 22 L12 17 L5 22 L7.5 14 L1 9 L9 9 Z"
+DROP = "M12 1 C12 1 4 11 4 16 C4 20 7.5 23 12 23 C16.5 23 20 20 20 16 C20 11 12 1 12 1 Z"
+DISC = "M12 2 A10 10 0 1 0 12.01 2 Z"
+
+
+def _path(d: str, fill: str = "currentColor") -> str:
+    return f'<path fill="{fill}" d="{d}"/>'
+
+
+def _write_set(root: Path, name: str, icons: dict[str, str], size: int = 24) -> None:
+    folder = root / name
+    folder.mkdir(parents=True)
+    (folder / "icons.json").write_text(
+        json.dumps({"prefix": name, "icons": {k: {"body": v} for k, v in icons.items()}, "width": size, "height": size}),
+        encoding="utf-8",
+    )
+
+
+@pytest.fixture(scope="module")
+def fake_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A cache holding a few tiny Iconify sets where ``npm ci`` would put them (so nothing is downloaded)."""
+    cache = tmp_path_factory.mktemp("icons-cache")
+    npm = cache / "npm"
+    root = npm / "node_modules" / "@iconify-json"
+    root.mkdir(parents=True)
+    shutil.copyfile(icon_sets.PACKAGE_DIR / "package-lock.json", npm / "package-lock.json")
+    shifted = {k: f'<g transform="translate(0.7 0.4) scale(0.95)">{_path(v)}</g>' for k, v in
+               {"heart": HEART, "house": HOUSE, "star": STAR, "drop": DROP}.items()}
+    _write_set(root, "mdi", {"heart": _path(HEART), "home": _path(HOUSE), "star": _path(STAR),
+                             "water": _path(DROP), "arrow-drop-down": _path(DROP), "apple": _path(DISC),
+                             "star-circle": _path(DISC)})
+    _write_set(root, "fa6-solid", {"heart": shifted["heart"], "house": shifted["house"], "star": shifted["star"],
+                                   "droplet": shifted["drop"]})
+    _write_set(root, "ph", {"heart-fill": f'<g transform="rotate(8 12 12)">{_path(HEART)}</g>',
+                            "house-fill": f'<g transform="rotate(-8 12 12)">{_path(HOUSE)}</g>',
+                            "star-fill": f'<g transform="rotate(20 12 12)">{_path(STAR)}</g>',
+                            "heart": _path(HOUSE)})  # ph's regular weight is not a filled variant: skipped
+    _write_set(root, "twemoji", {"red-heart": _path(HEART, "#dd2e44"), "droplet": _path(DROP, "#5dadec"),
+                                 "house": _path(HOUSE, "#c1694f"), "glowing-star": _path(STAR, "#ffac33")}, 36)
+    return cache
+
+
+def test_head_words_drop_homonyms_and_map_synonyms() -> None:
+    assert head_word("twemoji", "red-apple") == "apple"
+    assert head_word("mdi", "food-apple") == "apple"
+    assert head_word("mdi", "apple") is None  # the Apple logo
+    assert head_word("ph", "apple-logo-fill") is None
+    assert head_word("material-symbols", "arrow-drop-down") is None
+    assert head_word("material-symbols", "account-tree") is None
+    assert head_word("mdi", "car-brake-abs") is None
+    assert head_word("ph", "paper-plane-fill") is None
+    assert head_word("mdi", "sine-wave") is None
+    assert head_word("mdi", "star-circle") is None  # a badge: the outline is the disc
+    assert head_word("twemoji", "droplet") == "raindrop"
+    assert head_word("ph", "airplane-fill") == "plane"
+    assert head_word("mdi", "home-variant") == "house"
+    assert head_word("twemoji", "cat-face") == "cat"
+    assert head_word("twemoji", "leaf-fluttering-in-wind") == "leaf"
+    assert head_word("twemoji", "grinning-face") is None
+    assert singular("cherries", {"cherry"}) == "cherry"
+    assert singular("glasses", {"book"}) == "glasses"
+    assert "drop" in caption_words("raindrop")
+
+
+def test_colour_vote_prefers_plain_names_and_breaks_ties() -> None:
+    red, green, yellow = (COLOUR_NAMES.index(c) for c in ("red", "green", "yellow"))
+    votes = word_colour_votes([("leaf", "leaf-fluttering-in-wind", green), ("leaf", "maple-leaf", red),
+                               ("lemon", "lemon", yellow), ("lemon", "lemon", yellow), ("cat", "cat", -1)])
+    assert votes == {"leaf": green, "lemon": yellow}
+    tie = word_colour_votes([("apple", "red-apple", red), ("apple", "green-apple", green)])
+    assert tie == {"apple": red}  # COLOUR_HINTS breaks the red/green emoji tie
+
+
+def test_silhouette_is_normalised_and_coloured() -> None:
+    icon = icon_sets.Icon("twemoji", "red-heart", _path(HEART, "#dd2e44"), 0, 0, 24, 24)
+    sil = silhouette(icon, with_colour=True)
+    assert sil is not None
+    lo, hi = sil.ring.min(axis=0), sil.ring.max(axis=0)
+    assert max(hi - lo) == pytest.approx(1.0, abs=0.02)
+    assert np.allclose((lo + hi) / 2, 0.5, atol=0.02)
+    assert COLOUR_NAMES[sil.colour] == "red"
+    apart = icon_sets.Icon("mdi", "two-dots", '<circle cx="5" cy="12" r="4"/><circle cx="19" cy="12" r="4"/>',
+                           0, 0, 24, 24)
+    assert silhouette(apart, with_colour=False) is None  # two equal parts: not one silhouette
+
+
+def test_masks_follow_the_outline(fake_cache: Path) -> None:
+    sil = silhouette(icon_sets.Icon("mdi", "star", _path(STAR), 0, 0, 24, 24), with_colour=False)
+    rng = np.random.default_rng(0)
+    cfg = SampleConfig()
+    masks, kinds = masks_for(sil.ring, rng, cfg)
+    assert masks.shape == (sum(cfg.per_kind), cfg.image_px, cfg.image_px)
+    assert sorted(set(kinds.tolist())) == list(range(len(KINDS)))
+    full = polygon_mask((sil.ring - 0.5) * 0.9 + 0.5, cfg.image_px).mean()
+    for mask, kind in zip(masks, kinds, strict=True):
+        assert mask.any(), KINDS[kind]
+        if KINDS[kind] in ("silhouette", "outline"):
+            assert 0.3 * full < mask.mean() < 1.3 * full  # about the star's own area, not its hull
+
+
+def test_dataset_and_a_few_training_steps(fake_cache: Path, tmp_path: Path) -> None:
+    import torch
+
+    from planner.embedded import CONFIG_DIR, DEFAULT_MODEL
+    from planner.torchcompat import import_open_clip
+    from planner.training.train import TrainConfig, save_checkpoint, train
+
+    cfg = DatasetConfig(sets=("mdi", "fa6-solid", "ph", "twemoji"), eval_sets=(), min_train_icons=2,
+                        min_icons_for_val=4, workers=1)
+    ds = build_dataset(fake_cache, cfg)
+    assert set(ds.words) == {"heart", "house", "star", "raindrop"}
+    assert "apple" not in ds.words and len(ds.indices("val")) >= 1
+    assert ds.word_colours["raindrop"] in (COLOUR_NAMES.index("blue"), COLOUR_NAMES.index("cyan"))
+    assert ds.stats["near_duplicates_removed"] >= 1  # twemoji's heart is mdi's heart
+
+    tcfg = TrainConfig(steps=12, batch_size=8, solids_per_batch=4, warmup_steps=2, lr=3e-3)
+    model, history = train(ds, CONFIG_DIR, tcfg, SampleConfig(per_kind=(1, 1, 1, 1, 1)))
+    assert history[0]["step"] == 0 and history[-1]["step"] == tcfg.steps - 1
+    assert all(np.isfinite(h["loss"]) for h in history)
+    out = tmp_path / "m.safetensors"
+    save_checkpoint(model, out, {"test": True})
+    assert json.loads(out.with_suffix(".json").read_text())["test"] is True
+    open_clip = import_open_clip()
+    loaded, _, _ = open_clip.create_model_and_transforms(DEFAULT_MODEL, pretrained=str(out))
+    loaded.eval()
+    x = torch.rand(2, 3, 64, 64)
+    with torch.inference_mode():
+        a, b = model.encode_image(x), loaded.encode_image(x)
+    assert torch.allclose(a, b, atol=0.05 * float(a.abs().max()))  # fp16 storage, same weights
+
+
+def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
+    from planner.training.build import main
+
+    assert main(["--steps", "0", "--quiet"]) == 2
+    assert "--steps" in capsys.readouterr().err
+    assert main(["--name", "no-such-model", "--quiet"]) == 2
