@@ -54,7 +54,9 @@ class FlightConfig:
     clock: str = "wall"
     """Show clock source: 'wall' (real vehicles) or 'vehicle' (follow a simulated fleet's clock)."""
     takeoff_alt_m: float = 2.5
-    """NAV_TAKEOFF altitude; setpoints take over above 90 % of it (Skybrush SHOW_TAKEOFF_ALT)."""
+    """NAV_TAKEOFF altitude (Skybrush SHOW_TAKEOFF_ALT)."""
+    stream_alt_m: float = 1.0
+    """Setpoints take over from the takeoff once the vehicle is this high (the plan is vertical there)."""
     landing_alt_m: float = 2.5
     """LAND is commanded when the plan crosses this altitude downwards for the last time."""
     start_lead_s: float = 1.0
@@ -127,6 +129,8 @@ class Flight:
         self.orca = OrcaCorrector(n, self.dt_show_s, cfg.orca)
         self.clock = ShowClock(fleet, cfg.speedup, cfg.clock)
         self.on_progress, self.on_event = on_progress, on_event
+        #: called with the show time at every tick (rehearsal fault injection)
+        self.on_tick: Callable[[float], None] | None = None
         self.role = np.full(n, Role.GROUND, dtype=np.int8)
         self.lost = np.zeros(n, bool)
         self.drift_flagged = np.zeros(n, bool)
@@ -203,6 +207,8 @@ class Flight:
         last_progress = -math.inf
         while True:
             self.t = self.clock.now()
+            if self.on_tick is not None:
+                self.on_tick(self.t)
             self.tick()
             if all(Role(r) in (Role.DONE, Role.OUT) for r in self.role):
                 break
@@ -335,7 +341,7 @@ class Flight:
                 elif t >= tl.liftoff_s[i]:
                     self._takeoff(i)
             elif r == Role.TAKEOFF:
-                if z >= 0.9 * cfg.takeoff_alt_m and t >= tl.handover_s[i] - 1.0:
+                if z >= min(cfg.stream_alt_m, 0.9 * cfg.takeoff_alt_m):
                     self.role[i] = Role.SHOW
                 elif t - tl.liftoff_s[i] > cfg.takeoff_timeout_s:
                     self._land(i, Role.FAILSAFE, "takeoff_timeout", f"still climbing at {z:.1f} m: LAND")

@@ -10,6 +10,7 @@ and the command. Nothing here blocks except :meth:`Fleet.wait` / :meth:`Fleet.ru
 from __future__ import annotations
 
 import math
+import random
 import re
 import selectors
 import socket
@@ -154,10 +155,22 @@ class Link:
             s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
             s.allow_unsigned_callback = lambda _mav, _msg_id: False
         self.on_ack: Callable[[Link, Any], None] | None = None
+        #: rehearsal link impairment: drop this fraction of datagrams each way (0 = none)
+        self.loss = 0.0
+        self._rng = random.Random(sysid)
+        self.lost_datagrams = 0
+
+    def _drop(self) -> bool:
+        if self.loss > 0.0 and self._rng.random() < self.loss:
+            self.lost_datagrams += 1
+            return True
+        return False
 
     # pymavlink calls write() with every packed frame
     def write(self, buf: bytes) -> None:
         """Send one packed frame (errors such as 'connection refused' are left to the link timeout)."""
+        if self._drop():
+            return
         try:
             self.sock.send(buf)
             self.sent += 1
@@ -182,6 +195,8 @@ class Link:
                 return n
             except OSError:  # ICMP port unreachable: nobody listens there (yet)
                 return n
+            if self._drop():
+                continue
             mav = self.mav
             mav.buf = bytearray()  # a datagram is a unit: a truncated frame must not eat the next one
             mav.buf_index = 0
@@ -292,6 +307,8 @@ class LinkConfig:
     """GCS HEARTBEAT period."""
     telemetry_hz: float = 10.0
     """LOCAL_POSITION_NED rate asked of every vehicle (SET_MESSAGE_INTERVAL)."""
+    loss: float = 0.0
+    """Rehearsal only: drop this fraction of datagrams each way on every link (simulated packet loss)."""
 
 
 class Fleet:
@@ -309,6 +326,7 @@ class Fleet:
             for i, (host, port) in enumerate(addresses):
                 link = Link(i + 1, host, port, signing_key)
                 link.on_ack = self._on_ack
+                link.loss = self.cfg.loss
                 self.links.append(link)
                 self.sel.register(link.sock, selectors.EVENT_READ, link)
         except BaseException:

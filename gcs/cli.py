@@ -1,0 +1,201 @@
+"""``clipswarm fly`` and ``clipswarm rehearse``."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import tempfile
+from pathlib import Path
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    from gcs.flight import FlightConfig
+    from gcs.links import LinkConfig
+    from gcs.options import add_options
+    from gcs.orca import OrcaConfig
+    from gcs.preflight import PreflightConfig
+
+    p.add_argument("show", type=Path, help="show file (clipswarm-show JSON)")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: 64 hex characters (as clipswarm sitl)")
+    p.add_argument("--report", type=Path, help="flight report JSON (a PNG is written beside it); "
+                   "default: SHOW.flight.json beside the show")
+    p.add_argument("--rerun", type=Path, help="write planned vs flown trajectories to this .rrd file")
+    p.add_argument("--quiet", action="store_true", help="no progress line, events only")
+    add_options(p, FlightConfig, skip=("speedup", "clock"))
+    add_options(p, PreflightConfig)
+    add_options(p, LinkConfig)
+    add_options(p, OrcaConfig, prefix="orca")
+
+
+def _configs(args: argparse.Namespace, speedup: float, clock: str):  # noqa: ANN202
+    from gcs.flight import FlightConfig
+    from gcs.links import LinkConfig
+    from gcs.options import build
+    from gcs.orca import OrcaConfig
+    from gcs.preflight import PreflightConfig
+
+    orca = build(OrcaConfig, args, prefix="orca")
+    return (build(FlightConfig, args, orca=orca, speedup=speedup, clock=clock),
+            build(PreflightConfig, args), build(LinkConfig, args))
+
+
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _progress(quiet: bool):  # noqa: ANN202
+    tty = sys.stderr.isatty()
+
+    def show(p: dict) -> None:
+        if quiet:
+            return
+        sep = "-" if p["worst_sep_m"] == float("inf") else (
+            f"{p['worst_sep_m']:.2f} m (sysid {p['worst_pair'][0]}-{p['worst_pair'][1]} at {p['worst_t_s']:.1f} s)")
+        line = (f"t {p['t_s']:7.1f}/{p['end_s']:.0f} s  airborne {p['airborne']:3d}/{p['n']}  landed {p['done']:3d}"
+                f"  closest so far {sep}  events {p['events']}")
+        print(("\r" + line + "   ") if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
+    return show
+
+
+def _run(args: argparse.Namespace, addresses: list, key: bytes | None, speedup: float, clock: str,
+         extra_setup=None, on_tick=None, extra: dict | None = None) -> int:  # noqa: ANN001
+    from gcs.errors import FlightAborted, GcsError, PreflightFailed
+    from gcs.session import Outputs, fly_show, png_path
+
+    flight_cfg, pre_cfg, link_cfg = _configs(args, speedup, clock)
+    report = args.report or args.show.with_name(args.show.stem + ".flight.json")
+    holder: dict = {"flight": None}
+
+    def on_signal(signum: int, _frame: object) -> None:
+        f = holder["flight"]
+        if f is None:
+            raise KeyboardInterrupt
+        f.request_abort(f"operator abort ({signal.Signals(signum).name})")
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        outcome = fly_show(
+            args.show_obj, addresses, key, flight_cfg, pre_cfg, link_cfg, Outputs(report, args.rerun),
+            on_flight=lambda f: holder.__setitem__("flight", f),
+            on_preflight=lambda pre: _say(pre.table()) if not args.quiet else None,
+            on_progress=_progress(args.quiet),
+            on_event=lambda e: _say(f"\n[t {e.t_s:7.1f} s] sysid {e.sysid}: {e.kind}: {e.text}"
+                                    if sys.stderr.isatty() else f"[t {e.t_s:7.1f} s] sysid {e.sysid}: {e.kind}: {e.text}"),
+            on_tick=on_tick, extra=extra,
+            origin_lat_lon_deg=getattr(args, "origin_ll", None))
+    except PreflightFailed as exc:
+        _say(exc.report.table())  # type: ignore[attr-defined]
+        _say(f"clipswarm: {exc}")
+        return 1
+    except FlightAborted as exc:
+        _say(f"clipswarm: flight not started: {exc}")
+        return 1
+    except KeyboardInterrupt:
+        _say("clipswarm: interrupted before the flight started")
+        return 1
+    except GcsError as exc:
+        _say(f"clipswarm: {exc}")
+        return 1
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    r = outcome.report or {}
+    cp = r.get("closest_pair") or {}
+    _say(f"\nlanded={r.get('landed')} aborted={r.get('aborted')} closest pair {cp.get('distance_m')} m "
+         f"(sysid {cp.get('a')}-{cp.get('b')} at {cp.get('t_s')} s) tracking rms mean "
+         f"{r['tracking_summary']['rms_m_mean']} m max {r['tracking_summary']['max_m']} m; "
+         f"report {report} (+ {png_path(report).name})")
+    return 0 if r.get("landed") and not r.get("aborted") else 1
+
+
+def _load(args: argparse.Namespace, prog: str) -> bytes | None:
+    from gcs.errors import ConfigError
+    from gcs.links import read_signing_key
+    from shows.errors import ShowFileError
+    from shows.io import read_show
+
+    try:
+        args.show_obj = read_show(args.show)
+    except (ShowFileError, OSError) as exc:
+        raise ConfigError(f"{args.show}: {exc}") from exc
+    return read_signing_key(args.signing_key) if args.signing_key else None
+
+
+def fly_main(argv: list[str]) -> int:
+    """``clipswarm fly show.json --fleet udpout:127.0.0.1:14550+N``; exit 0 when flown and landed."""
+    from gcs.errors import ConfigError
+    from gcs.links import parse_fleet
+
+    p = argparse.ArgumentParser(prog="clipswarm fly", description="Fly a show over MAVLink: pre-flight, "
+                                "GUIDED, arm, takeoff, ORCA-corrected setpoints and LED colours, landing.")
+    _common(p)
+    p.add_argument("--fleet", action="append", required=True,
+                   help="vehicles: udpout:HOST:PORT[+N] (N ports from the base; sysid = order + 1); repeatable")
+    from gcs.flight import FlightConfig
+
+    p.add_argument("--speedup", type=float, default=FlightConfig.speedup,
+                   help="show seconds per wall second (default: %(default)s)")
+    p.add_argument("--clock", choices=("wall", "vehicle"), default=FlightConfig.clock,
+                   help="show clock: wall, or follow the vehicles' clocks (default: %(default)s)")
+    p.add_argument("--origin", help="show origin LAT,LON (default: the show's, else fitted to the homes)")
+    args = p.parse_args(argv)
+    try:
+        key = _load(args, "fly")
+        addresses = parse_fleet(args.fleet)
+        origin = None
+        if args.origin:
+            try:
+                lat, lon = (float(x) for x in args.origin.split(","))
+            except ValueError as exc:
+                raise ConfigError(f"--origin must be LAT,LON, got {args.origin!r}") from exc
+            origin = (lat, lon)
+        if args.speedup <= 0:
+            raise ConfigError("--speedup must be > 0")
+    except ConfigError as exc:
+        _say(f"clipswarm fly: {exc}")
+        return 2
+    args.origin_ll = origin
+    return _run(args, addresses, key, args.speedup, args.clock)
+
+
+def rehearse_main(argv: list[str]) -> int:
+    """``clipswarm rehearse show.json``: start a SITL fleet with the show's homes, fly it, stop it, report."""
+    from gcs.errors import ConfigError, GcsError
+    from gcs.options import add_options, build
+    from gcs.rehearse import FaultFeeder, RehearsalConfig, SitlProcess, read_faults
+
+    p = argparse.ArgumentParser(prog="clipswarm rehearse", description="Rehearse a show against a simulated "
+                                "JSBSim fleet (clipswarm sitl) started with the show's homes.")
+    _common(p)
+    p.add_argument("--faults", type=Path, help="faults file (JSON lines or specs as clipswarm sitl reads; at_s "
+                   "in show seconds), e.g. {\"kind\": \"link_loss\", \"sysid\": 3, \"at_s\": 30, \"duration_s\": 10}")
+    add_options(p, RehearsalConfig)
+    args = p.parse_args(argv)
+    try:
+        key = _load(args, "rehearse")
+        rcfg = build(RehearsalConfig, args)
+        if rcfg.speedup <= 0:
+            raise ConfigError("--speedup must be > 0")
+        faults = read_faults(args.faults) if args.faults else []
+    except ConfigError as exc:
+        _say(f"clipswarm rehearse: {exc}")
+        return 2
+    n = args.show_obj.drone_count
+    with tempfile.TemporaryDirectory(prefix="clipswarm-rehearse-") as tmp:
+        control = Path(tmp) / "faults.ctl"
+        control.write_text("", encoding="utf-8")
+        feeder = FaultFeeder(faults, control)
+        try:
+            with SitlProcess(args.show, n, rcfg, control, args.signing_key, args.telemetry_hz) as sitl:
+                addresses = [("127.0.0.1", rcfg.base_port + i) for i in range(n)]
+                code = _run(args, addresses, key, rcfg.speedup, "vehicle", on_tick=feeder,
+                            extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,
+                                                 "wind_m_s": rcfg.wind_m_s, "loss": args.loss}})
+                sitl_notes = [line for line in sitl.lines if "fault" in line or "ailsafe" in line or "rash" in line]
+        except GcsError as exc:
+            _say(f"clipswarm rehearse: {exc}")
+            return 1
+    if sitl_notes and not args.quiet:
+        _say("fleet notices:\n  " + "\n  ".join(sitl_notes[-20:]))
+    return code

@@ -1,0 +1,232 @@
+"""The flight report: figures from a :class:`gcs.flight.FlightRecord`, written as JSON + PNG (+ Rerun).
+
+Figures: ``landed`` (every vehicle on the ground and disarmed), ``closest_pair`` flown (pairs with both
+vehicles below the show's min navigation altitude are exempt, as in the show checker), per-vehicle
+``tracking`` error against the show while the vehicle was flown by setpoints, LED timing (when the
+LED_CONTROL carrying each colour switch went out, against the light program), the setpoint loop's
+achieved rate and period, and every event.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.distance import pdist
+
+from gcs.flight import FlightRecord, Role
+from shows.io import write_atomic
+from shows.model import Show
+
+
+def _arrays(rec: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    t = np.asarray(rec.t_s, dtype=np.float64)
+    n = len(rec.sysids)
+    if len(t) == 0:
+        e = np.zeros((0, n, 3))
+        return t, e, e, np.zeros((0, n), np.int8), np.zeros((0, n), bool)
+    return (t, np.stack(rec.pos_enu_m).astype(np.float64), np.stack(rec.plan_enu_m).astype(np.float64),
+            np.stack(rec.role), np.stack(rec.lost))
+
+
+def closest_pair(t: np.ndarray, pos: np.ndarray, role: np.ndarray, min_nav_alt_m: float) -> dict | None:
+    """Closest pair of airborne vehicles over the recording: {a, b, t_s, distance_m} (sysids)."""
+    best: dict | None = None
+    flying = np.isin(role, [int(Role.TAKEOFF), int(Role.SHOW), int(Role.LAND), int(Role.FAILSAFE), int(Role.ABORT)])
+    for k in range(len(t)):
+        idx = np.flatnonzero(flying[k] & np.isfinite(pos[k, :, 0]) & (pos[k, :, 2] > 0.3))
+        if len(idx) < 2:
+            continue
+        p = pos[k, idx]
+        d = pdist(p)
+        low = p[:, 2] < min_nav_alt_m
+        a_i, b_i = np.triu_indices(len(idx), 1)
+        d = np.where(low[a_i] & low[b_i], np.inf, d)
+        j = int(np.argmin(d))
+        if np.isfinite(d[j]) and (best is None or d[j] < best["distance_m"]):
+            best = {"a": int(idx[a_i[j]]) + 1, "b": int(idx[b_i[j]]) + 1, "t_s": round(float(t[k]), 3),
+                    "distance_m": round(float(d[j]), 3)}
+    return best
+
+
+def tracking(pos: np.ndarray, plan: np.ndarray, role: np.ndarray, lost: np.ndarray, sysids: list[int]) -> dict:
+    """Per vehicle {rms_m, max_m, samples}: error to the plan while flown by setpoints (role SHOW)."""
+    out = {}
+    for i, sysid in enumerate(sysids):
+        m = (role[:, i] == Role.SHOW) & ~lost[:, i] & np.isfinite(pos[:, i, 0])
+        err = np.linalg.norm(pos[m, i] - plan[m, i], axis=1)
+        out[str(sysid)] = {
+            "rms_m": round(float(np.sqrt(np.mean(err**2))), 3) if len(err) else None,
+            "max_m": round(float(err.max()), 3) if len(err) else None,
+            "samples": int(len(err)),
+        }
+    return out
+
+
+def led_timing(show: Show, rec: FlightRecord) -> dict:
+    """Delay of the first LED_CONTROL carrying each hard colour switch of the light program (show s)."""
+    sent: dict[int, list[tuple[float, tuple[int, int, int]]]] = {}
+    for t, i, r, g, b in rec.led_sent:
+        sent.setdefault(i, []).append((t, (r, g, b)))
+    delays = []
+    missed = 0
+    t_end = rec.t_s[-1] if rec.t_s else 0.0
+    for i, d in enumerate(show.drones):
+        lp = d.lights
+        mine = sent.get(i, [])
+        for k in range(1, len(lp.t_s)):
+            tk = float(lp.t_s[k])
+            if lp.fade[k] or tk > t_end or not rec.t_s or tk < rec.t_s[0]:
+                continue
+            want = tuple(int(c) for c in lp.rgb[k])
+            hit = [t for t, c in mine if t >= tk - 1e-9 and c == want]
+            if hit:
+                delays.append(hit[0] - tk)
+            else:
+                missed += 1
+    arr = np.asarray(delays)
+    return {
+        "switches": int(len(arr)),
+        "missed": missed,
+        "mean_s": round(float(arr.mean()), 4) if len(arr) else None,
+        "max_s": round(float(arr.max()), 4) if len(arr) else None,
+        "p99_s": round(float(np.percentile(arr, 99)), 4) if len(arr) else None,
+    }
+
+
+def loop_stats(rec: FlightRecord, speedup: float) -> dict:
+    """Achieved setpoint rate (per show second) and tick period (wall ms): mean, p99, max."""
+    w = np.diff(np.asarray(rec.wall_s))
+    t = np.asarray(rec.t_s)
+    if len(w) < 2:
+        return {"ticks": len(t)}
+    return {
+        "ticks": len(t),
+        "rate_hz_show": round(float((len(t) - 1) / max(t[-1] - t[0], 1e-9)), 2),
+        "period_ms_wall_mean": round(float(w.mean() * 1e3), 2),
+        "period_ms_wall_p99": round(float(np.percentile(w, 99) * 1e3), 2),
+        "period_ms_wall_max": round(float(w.max() * 1e3), 2),
+        "speedup": speedup,
+        "setpoints_sent": rec.setpoints_sent,
+        "overruns": rec.overruns,
+    }
+
+
+def build_report(show: Show, rec: FlightRecord, speedup: float = 1.0, extra: dict | None = None) -> dict:
+    """The report dict (JSON-ready)."""
+    t, pos, plan, role, lost = _arrays(rec)
+    final_ok = [not armed and r in (int(Role.DONE), int(Role.OUT)) for armed, r in
+                zip(rec.final_armed, rec.final_role, strict=True)]
+    track = tracking(pos, plan, role, lost, rec.sysids)
+    rms = [v["rms_m"] for v in track.values() if v["rms_m"] is not None]
+    report = {
+        "show": show.title,
+        "drones": show.drone_count,
+        "landed": bool(final_ok) and all(final_ok),
+        "aborted": rec.aborted,
+        "closest_pair": closest_pair(t, pos, role, show.safety.min_nav_altitude_m),
+        "min_distance_m": show.safety.min_distance_m,
+        "tracking": track,
+        "tracking_summary": {"rms_m_mean": round(float(np.mean(rms)), 3) if rms else None,
+                             "max_m": max((v["max_m"] for v in track.values() if v["max_m"] is not None),
+                                          default=None)},
+        "led_timing": led_timing(show, rec),
+        "loop": loop_stats(rec, speedup),
+        "vehicles": [{"sysid": s, "final_role": Role(r).name, "armed": a}
+                     for s, r, a in zip(rec.sysids, rec.final_role, rec.final_armed, strict=True)],
+        "events": [vars(e) for e in rec.events],
+        "duration_s": round(float(t[-1] - t[0]), 2) if len(t) else 0.0,
+    }
+    if extra:
+        report.update(extra)
+    return report
+
+
+def write_report(report: dict, path: str | Path) -> None:
+    """Write the report JSON atomically."""
+    write_atomic(path, (json.dumps(report, indent=1) + "\n").encode("utf-8"))
+
+
+def write_png(show: Show, rec: FlightRecord, report: dict, path: str | Path) -> None:
+    """Four panels: top view and audience view (planned vs flown), tracking error, nearest neighbour."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, pos, plan, role, lost = _arrays(rec)
+    n = len(rec.sysids)
+    full_t = np.linspace(0.0, show.duration_s, 400)
+    fp, _, _ = show.sample_positions(full_t)
+    fig, ax = plt.subplots(2, 2, figsize=(13, 9))
+    colours = plt.cm.tab20(np.linspace(0, 1, max(n, 2)))
+    for i in range(n):
+        c = colours[i % len(colours)]
+        for a, (u, v) in zip((ax[0, 0], ax[0, 1]), ((0, 1), (0, 2)), strict=True):
+            a.plot(fp[i, :, u], fp[i, :, v], "--", color=c, lw=0.8, alpha=0.7)
+            a.plot(pos[:, i, u], pos[:, i, v], "-", color=c, lw=1.2)
+    ax[0, 0].set(title="top view: planned (dashed) vs flown", xlabel="x east (m)", ylabel="y north (m)")
+    ax[0, 1].set(title="audience view", xlabel="x (m)", ylabel="z up (m)")
+    for a in ax[0]:
+        a.set_aspect("equal", adjustable="datalim")
+        a.grid(alpha=0.3)
+    err = np.linalg.norm(pos - plan, axis=2)
+    err = np.where(role == Role.SHOW, err, np.nan)
+    for i in range(n):
+        ax[1, 0].plot(t, err[:, i], color=colours[i % len(colours)], lw=0.8)
+    ax[1, 0].axhline(3.0, color="orange", ls=":", label="drift flag 3 m")
+    ax[1, 0].set(title="tracking error while flown by setpoints", xlabel="show time (s)", ylabel="m")
+    ax[1, 0].legend(loc="upper right")
+    nn = np.full(len(t), np.nan)
+    for k in range(len(t)):
+        ok = np.isfinite(pos[k, :, 0]) & (pos[k, :, 2] > show.safety.min_nav_altitude_m)
+        if ok.sum() >= 2:
+            nn[k] = pdist(pos[k, ok]).min()
+    ax[1, 1].plot(t, nn, color="k", lw=1, label="closest pair flown (above min nav alt)")
+    ax[1, 1].axhline(show.safety.min_distance_m, color="red", ls=":", label="show min distance")
+    for ev in rec.events:
+        if ev.kind not in ("landed", "retry"):
+            ax[1, 1].axvline(ev.t_s, color="tab:purple", alpha=0.4, lw=0.8)
+    cp = report.get("closest_pair") or {}
+    ax[1, 1].set(title=f"separation; closest {cp.get('distance_m', '-')} m (sysid {cp.get('a')}-{cp.get('b')}); "
+                 f"purple: events", xlabel="show time (s)", ylabel="m")
+    ax[1, 1].legend(loc="upper right")
+    fig.suptitle(f"{show.title}: {n} vehicles, landed={report['landed']}, "
+                 f"tracking rms mean {report['tracking_summary']['rms_m_mean']} m")
+    fig.tight_layout()
+    tmp = Path(str(path) + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write_rerun(show: Show, rec: FlightRecord, path: str | Path) -> bool:
+    """Planned and flown trajectories on one ``show_time`` timeline; False (warned once) on failure."""
+    try:
+        import rerun as rr
+
+        t, pos, plan, role, _ = _arrays(rec)
+        rr.init("clipswarm_flight", spawn=False)
+        rr.save(str(path))
+        cols = show.sample_colours(t).astype(np.uint8) if len(t) else None
+        stride = max(1, int(round(len(t) / max(1.0, (t[-1] - t[0]) * 10)))) if len(t) > 1 else 1
+        for k in range(0, len(t), stride):
+            rr.set_time("show_time", duration=float(t[k]))
+            ok = np.isfinite(pos[k, :, 0])
+            rr.log("flight/planned", rr.Points3D(plan[k], colors=[128, 128, 128], radii=0.25))
+            rr.log("flight/flown", rr.Points3D(pos[k, ok], colors=cols[ok, k], radii=0.35))
+        for ev in rec.events:
+            rr.set_time("show_time", duration=float(ev.t_s))
+            rr.log("flight/events", rr.TextLog(f"sysid {ev.sysid}: {ev.kind}: {ev.text}"))
+        full_t = np.linspace(0.0, show.duration_s, 400)
+        fp, _, _ = show.sample_positions(full_t)
+        rr.log("flight/planned_paths", rr.LineStrips3D(list(fp), colors=[128, 128, 128]), static=True)
+        flown = [pos[np.isfinite(pos[:, i, 0]), i] for i in range(pos.shape[1])]
+        rr.log("flight/flown_paths", rr.LineStrips3D(flown, colors=[255, 160, 0]), static=True)
+        rr.disconnect()
+        return True
+    except Exception as exc:  # noqa: BLE001 - logging must never take a flight down
+        warnings.warn(f"Rerun recording {path} failed: {exc}", RuntimeWarning, stacklevel=2)
+        return False

@@ -1,0 +1,73 @@
+"""One flight from end to end: links, pre-flight, flight, report files. Used by ``fly`` and ``rehearse``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs.errors import PreflightFailed
+from gcs.flight import Event, Flight, FlightConfig
+from gcs.links import Fleet, LinkConfig
+from gcs.preflight import PreflightConfig, PreflightReport, run_preflight
+from gcs.report import build_report, write_png, write_report, write_rerun
+from shows.model import Show
+
+
+@dataclass
+class Outputs:
+    """Where the report goes: JSON (PNG beside it, same stem) and an optional Rerun recording."""
+
+    report_json: Path | None = None
+    rerun_rrd: Path | None = None
+
+
+@dataclass
+class Outcome:
+    """What happened: the pre-flight report, the flight report dict (None when refused)."""
+
+    preflight: PreflightReport
+    report: dict | None
+
+
+def png_path(report_json: Path) -> Path:
+    """The PNG written beside a report JSON."""
+    return report_json.with_suffix(".png")
+
+
+def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | None,
+             flight_cfg: FlightConfig, preflight_cfg: PreflightConfig, link_cfg: LinkConfig,
+             outputs: Outputs, origin_lat_lon_deg: tuple[float, float] | None = None,
+             on_flight: Callable[[Flight], None] | None = None,
+             on_preflight: Callable[[PreflightReport], None] | None = None,
+             on_progress: Callable[[dict], None] | None = None,
+             on_event: Callable[[Event], None] | None = None,
+             on_tick: Callable[[float], None] | None = None,
+             extra: dict | None = None) -> Outcome:
+    """Connect, check, fly, report. Raises PreflightFailed (report attached) when refused."""
+    with Fleet(addresses, signing_key, link_cfg) as fleet:
+        pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg)
+        if on_preflight is not None:
+            on_preflight(pre)
+        if not pre.ok or pre.frame is None:
+            if outputs.report_json is not None:
+                write_report({"show": show.title, "landed": False, "refused": pre.summary(),
+                              "preflight": pre.to_dict(), "events": []}, outputs.report_json)
+            raise PreflightFailed(pre, pre.summary())
+        flight = Flight(fleet, show, pre.frame, flight_cfg, on_progress=on_progress, on_event=on_event)
+        flight.on_tick = on_tick
+        if on_flight is not None:
+            on_flight(flight)
+        try:
+            record = flight.run()
+        finally:
+            if on_flight is not None:
+                on_flight(None)  # type: ignore[arg-type]
+    report = build_report(show, record, flight_cfg.speedup,
+                          {"preflight": {"origin": pre.origin, "ok": pre.ok}, **(extra or {})})
+    if outputs.report_json is not None:
+        write_report(report, outputs.report_json)
+        write_png(show, record, report, png_path(outputs.report_json))
+    if outputs.rerun_rrd is not None:
+        write_rerun(show, record, outputs.rerun_rrd)
+    return Outcome(pre, report)
