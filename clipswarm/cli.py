@@ -14,6 +14,8 @@ from collections.abc import Sequence
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "shape": ("planner.cli", "shape_main", "search the CLIP-scored formation of one word"),
     "sitl": ("sitl.cli", "main", "run a JSBSim MAVLink fleet that behaves like ArduPilot Copter"),
+    "fly": ("gcs.cli", "fly_main", "fly a show over MAVLink: pre-flight, ORCA-corrected setpoints, LEDs, failsafes, report"),
+    "rehearse": ("gcs.cli", "rehearse_main", "rehearse a show against a SITL fleet started with its homes, with faults; report"),
     "plan": ("planner.compose.cli", "plan_main", "words to a checked, collision-free show file (+ storyboard PNG)"),
     "check": ("shows.cli", "check_main", "safety-check a show file (report + PNG; exit 1 on violation)"),
     "export": ("shows.cli", "export_main", "export a show file to Skybrush .skyc or per-drone DSS CSV"),
