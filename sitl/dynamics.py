@@ -126,7 +126,7 @@ class QuadDynamics:
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
         """Set the air's velocity (where it blows TO), NED, m/s."""
         self.wind_ned_m_s = wind_ned_m_s
-        for node, w in zip(self._wind_nodes, wind_ned_m_s):
+        for node, w in zip(self._wind_nodes, wind_ned_m_s, strict=False):
             node.set_double_value(w / FT_M)
 
     def step(self, rotor_cmd_n: list[float]) -> RigidState:

@@ -274,7 +274,7 @@ class Endpoint:
             health &= ~mavlink.MAV_SYS_STATUS_GEOFENCE
         self.mav.sys_status_send(
             SENSORS, SENSORS, health, 0,
-            int(v.battery_voltage_v() * 1000), int(min(v.current_a * 100, 32767)), int(v.battery_remaining_pct()),
+            int(v.battery_voltage_v() * 1000), int(min(v.current_a * 100, 32767)), int(round(v.battery_remaining_pct())),
             0, min(c.bad + c.unknown, 65535), min(c.rejected_signature, 65535), min(c.ignored, 65535), 0, 0,
         )
 
@@ -346,7 +346,8 @@ def read_signing_key(path: str | os.PathLike[str]) -> bytes:
     from sitl.errors import SigningKeyError
 
     try:
-        text = open(path, encoding="ascii").read().strip()
+        with open(path, encoding="ascii") as fh:
+            text = fh.read().strip()
     except (OSError, UnicodeDecodeError) as exc:
         raise SigningKeyError(f"cannot read signing key {path}: {exc}") from exc
     if len(text) != 64:

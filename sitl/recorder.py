@@ -40,7 +40,7 @@ class RerunRecorder:
             # an unlit (black) light is drawn grey so the drone stays visible
             shown = np.where(rgb.sum(axis=1, keepdims=True) == 0, np.uint8(90), rgb)
             rec.log("sitl/drones", rr.Points3D(pos, colors=shown, radii=0.25, labels=[str(r[0]) for r in rows]))
-            for r, p in zip(rows, pos):
+            for r, p in zip(rows, pos, strict=False):
                 base = f"sitl/vehicles/{r[0]}"
                 rec.log(f"{base}/pos_enu_m", rr.Scalars(p.astype(np.float64)))
                 rec.log(f"{base}/led_rgb", rr.Scalars(np.asarray(r[2], dtype=np.float64)))

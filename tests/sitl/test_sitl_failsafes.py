@@ -1,0 +1,150 @@
+"""Failsafes (setpoint loss, geofence, low battery) and injected faults, over real UDP against real JSBSim."""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl.faults import Fault
+from tests.sitl.conftest import airborne, fly
+
+POS_ONLY = 0b110111111000
+
+
+def _texts(gcs):
+    return [m.text for m in gcs.of_type("STATUSTEXT")]
+
+
+def _stream(world, gcs, seconds, target):
+    fly(world, gcs, seconds, each=lambda: gcs.mav.set_position_target_local_ned_send(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_ONLY, *target, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def test_setpoint_loss_holds_then_lands(one):
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    _stream(world, gcs, 4.0, (4.0, 0.0, -5.0))
+    fly(world, gcs, 1.5)  # > GUID_TIMEOUT (1 s): hold, still GUIDED
+    assert v.holding and v.mode == 4 and "Guided: setpoints lost, holding" in _texts(gcs)
+    held = v.est_pos_ned_m()
+    fly(world, gcs, 2.0)
+    assert math.dist(held, v.est_pos_ned_m()) < 0.3
+    assert gcs.last("HEARTBEAT").system_status == mavlink.MAV_STATE_CRITICAL
+    fly(world, gcs, 2.5)  # > FS_GUID_LAND (5 s): land
+    assert v.mode == 9 and "Failsafe: setpoints lost, landing" in _texts(gcs)
+    fly(world, gcs, 15.0)
+    assert not v.armed and not v.crashed and v.dyn.state.agl_m < 0.11
+
+
+def test_setpoints_resuming_cancel_the_hold(one):
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    _stream(world, gcs, 2.0, (0.0, 0.0, -5.0))
+    fly(world, gcs, 2.0)
+    assert v.holding
+    _stream(world, gcs, 6.0, (0.0, 3.0, -6.0))
+    assert not v.holding and v.mode == 4
+    assert math.dist(v.est_pos_ned_m(), (0.0, 3.0, -6.0)) < 0.3
+
+
+def test_geofence_radius_lands(one):
+    world, gcs = one
+    gcs.mav.param_set_send(1, 1, b"FENCE_RADIUS", 15.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    _stream(world, gcs, 8.0, (30.0, 0.0, -5.0))
+    assert v.mode == 9 and v.fence_breached
+    assert any(t.startswith("Fence breach (radius)") for t in _texts(gcs))
+    assert v.est_pos_ned_m()[0] < 21.0  # stopped soon after the 15 m fence
+    fly(world, gcs, 15.0)
+    assert not v.armed
+
+
+def test_geofence_altitude_lands(one):
+    world, gcs = one
+    gcs.mav.param_set_send(1, 1, b"FENCE_ALT_MAX", 8.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    _stream(world, gcs, 6.0, (0.0, 0.0, -20.0))
+    assert v.mode == 9 and any(t.startswith("Fence breach (altitude)") for t in _texts(gcs))
+    assert -v.est_pos_ned_m()[2] < 10.0
+
+
+def test_low_battery_lands_and_blocks_arming(one):
+    world, gcs = one
+    # a tiny pack: 60 mAh with 30 mAh reserve lasts a few seconds of hover
+    gcs.mav.param_set_send(1, 1, b"BATT_CAPACITY", 60.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.mav.param_set_send(1, 1, b"BATT_LOW_MAH", 30.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    airborne(world, gcs, 4.0)
+    v = world.vehicles[1]
+    _stream(world, gcs, 10.0, (0.0, 0.0, -4.0))
+    assert v.battery_failsafe and v.mode == 9 and "Battery failsafe: landing" in _texts(gcs)
+    fly(world, gcs, 12.0)
+    assert not v.armed
+    assert gcs.last("SYS_STATUS").battery_remaining < 30
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
+    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    fly(world, gcs, 0.3)
+    assert gcs.acks(400)[-1] == mavlink.MAV_RESULT_FAILED and "PreArm: Battery below minimum" in _texts(gcs)
+
+
+def test_link_loss_fault_triggers_the_setpoint_failsafe(one):
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    world.inject(Fault("link_loss", sysid=1, at_s=world.time_s + 1.0, duration_s=3.0))
+    gcs.log.clear()
+    _stream(world, gcs, 3.0, (0.0, 0.0, -5.0))  # the last 2 s of these never arrive
+    assert v.holding
+    assert world.endpoints[1].counters.link_dropped >= 15
+    _stream(world, gcs, 3.0, (0.0, 0.0, -5.0))  # link back: setpoints resume
+    assert not v.holding and v.mode == 4
+    times = [m.time_boot_ms for m in gcs.of_type("LOCAL_POSITION_NED")]
+    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+    assert max(gaps) >= 2900  # telemetry silent during the 3 s loss
+
+
+def test_gps_glitch_moves_the_vehicle_by_the_offset(one):
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    world.inject(Fault("gps_glitch", sysid=1, duration_s=6.0, offset_m=(4.0, 0.0, 0.0)))
+    _stream(world, gcs, 5.0, (0.0, 0.0, -5.0))
+    # the estimate is held at the target, so the true vehicle sits 4 m south of it
+    assert abs(v.true_pos_ned_m()[0] + 4.0) < 0.4 and abs(v.est_pos_ned_m()[0]) < 0.4
+    _stream(world, gcs, 6.0, (0.0, 0.0, -5.0))
+    assert abs(v.true_pos_ned_m()[0]) < 0.4
+
+
+def test_gust_pushes_and_motor_failure_crashes(world_factory, make_gcs):
+    world, port = world_factory(2)
+    gcs1, gcs2 = make_gcs(port), make_gcs(port + 1)
+    airborne(world, gcs1, 5.0, sysid=1)
+    gcs2.hello()
+    airborne(world, gcs2, 5.0, sysid=2)
+    v1, v2 = world.vehicles[1], world.vehicles[2]
+    world.inject(Fault("gust", sysid=1, duration_s=4.0, gust_m_s=(0.0, 8.0, 0.0)))
+    world.inject(Fault("motor", sysid=2, motor=0, duration_s=0))
+    peak = 0.0
+    for _ in range(40):
+        fly(world, [gcs1, gcs2], 0.1)
+        peak = max(peak, abs(v1.true_pos_ned_m()[1]))
+    assert 0.2 < peak < 3.0  # the gust pushed it east, the controller held it near its point
+    assert v2.crashed and not v2.armed and "Crash: Disarming" in _texts(gcs2)
+    fly(world, [gcs1, gcs2], 2.0)
+    assert v1.armed and abs(v1.true_pos_ned_m()[1]) < 0.3  # the other vehicle flies on
+    assert gcs2.last("HEARTBEAT").system_status == mavlink.MAV_STATE_EMERGENCY
+
+
+def test_software_crash_of_one_vehicle_spares_the_others(world_factory, make_gcs):
+    world, port = world_factory(3)
+    gcs = make_gcs(port + 2)
+    gcs.hello()
+    world.inject(Fault("crash", sysid=2))
+    fly(world, gcs, 1.5)
+    assert 2 in world.failed and "SimulatedCrash" in world.failed[2]
+    assert set(world.vehicles) == {1, 3}
+    assert gcs.of_type("HEARTBEAT")  # vehicle 3 still talks
