@@ -14,8 +14,9 @@ class SitlThread:
     """Vehicles sysid 1..n on ports base..base+n-1 with homes (north, east); ``with`` starts and stops them."""
 
     def __init__(self, homes_ne_m: list[tuple[float, float]], base_port: int, speedup: float = 4.0,
-                 signing_key: bytes | None = None, vehicle: VehicleConfig | None = None) -> None:
-        specs = [VehicleSpec(i, i + 1, base_port + i, h) for i, h in enumerate(homes_ne_m)]
+                 signing_key: bytes | None = None, vehicle: VehicleConfig | None = None,
+                 first_sysid: int = 1) -> None:
+        specs = [VehicleSpec(i, first_sysid + i, base_port + i, h) for i, h in enumerate(homes_ne_m)]
         self.world = World(specs, vehicle_cfg=vehicle or VehicleConfig(), signing_key=signing_key)
         self.speedup = speedup
         self._stop = threading.Event()

@@ -1,0 +1,197 @@
+"""The ground station against real SITL vehicles (JSBSim + MAVLink 2 over UDP), few drones, sped up:
+links and commands, pre-flight refusals, a show flown end to end, each failsafe path, signing, abort."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.errors import CommandRejected, CommandTimeout, PreflightFailed
+from gcs.flight import FlightConfig
+from gcs.links import Fleet, LinkConfig
+from gcs.preflight import PreflightConfig, run_preflight
+from gcs.session import Outputs, fly_show
+from sitl.config import VehicleConfig
+from sitl.faults import Fault
+from tests.gcs.showkit import line_show
+from tests.gcs.sitl_peer import SitlThread
+
+SPEEDUP = 5.0
+FAST_LINKS = LinkConfig(ack_timeout_s=0.3, retries=2)
+
+
+def _homes(show, offset_ne=(0.0, 0.0)):  # noqa: ANN001, ANN202
+    return [(d.home_m[1] + offset_ne[0], d.home_m[0] + offset_ne[1]) for d in show.drones]
+
+
+def _fly(show, base, tmp_path=None, key=None, on_tick=None, on_flight=None, sim_kw=None, **cfg):  # noqa: ANN001, ANN202
+    """Fly ``show`` against SITL vehicles at its homes; on_tick(t, sim, flight) runs every tick."""
+    holder = {}
+    flight_cfg = FlightConfig(speedup=SPEEDUP, clock="vehicle", **cfg)
+    with SitlThread(_homes(show), base, SPEEDUP, signing_key=key, **(sim_kw or {})) as sim:
+        outputs = Outputs(tmp_path / "r.json", tmp_path / "r.rrd") if tmp_path else Outputs()
+        out = fly_show(show, [("127.0.0.1", base + i) for i in range(show.drone_count)], key, flight_cfg,
+                       PreflightConfig(), FAST_LINKS, outputs,
+                       on_flight=lambda f: holder.__setitem__("f", f) if f is not None else None,
+                       on_tick=(lambda t: on_tick(t, sim, holder["f"])) if on_tick else None)
+        final = sim.call(lambda w: {s: (v.armed, v.phase.name, v.crashed) for s, v in w.vehicles.items()})
+    return out.report, final
+
+
+def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: ANN001
+    show = line_show(2)
+    base = free_ports(2)
+    with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)],
+                                                          config=FAST_LINKS) as fleet:
+        pre = run_preflight(fleet, show)
+        assert pre.ok, pre.table()
+        st = fleet.link(2).state
+        assert st.home_lat_lon_deg is not None and st.battery_pct == pytest.approx(100, abs=1)
+        assert np.allclose(pre.frame.ned_to_enu(1, np.array(st.pos_ned_m))[:2], show.drones[1].home_m[:2], atol=0.2)
+        res = fleet.run_commands([(2, mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 5.0))])
+        err = res[2].error
+        assert isinstance(err, CommandRejected)
+        assert "vehicle sysid 2" in str(err) and "NAV_TAKEOFF" in str(err) and "FAILED" in str(err)
+        res = fleet.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4)), (2, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
+        assert all(r.ok for r in res.values())
+        assert fleet.wait(lambda: all(lk.state.mode_name == "GUIDED" for lk in fleet.links), 5.0)
+
+
+def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa: ANN001
+    base = free_ports(2)
+    with Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
+        res = fleet.run_commands([(2, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
+    err = res[2].error
+    assert isinstance(err, CommandTimeout) and err.attempts == 3
+    assert str(err) == "vehicle sysid 2: arm not acknowledged after 3 attempts (0.3 s each)"
+
+
+def test_preflight_refusals(free_ports) -> None:  # noqa: ANN001
+    show = line_show(3)
+    base = free_ports(3)
+    # vehicle 3 stands 5 m from its show home; vehicles 1 and 2 fail its pre-arm checks (battery below minimum)
+    homes = _homes(show)
+    homes[2] = (homes[2][0] + 5.0, homes[2][1])
+    show_origin = dataclasses.replace(show.frame, origin_lat_deg=-35.363262, origin_lon_deg=149.165237, origin_alt_m=584)
+    placed = dataclasses.replace(show, frame=show_origin)
+    with SitlThread(homes[:2], base, SPEEDUP, vehicle=VehicleConfig(battery_low_mah=6000.0)) as _a, \
+            SitlThread(homes[2:], base + 2, SPEEDUP, first_sysid=3) as _b:
+        with Fleet([("127.0.0.1", base + i) for i in range(3)], config=FAST_LINKS) as fleet:
+            pre = run_preflight(fleet, placed, PreflightConfig(connect_timeout_s=5.0))
+    assert not pre.ok
+    problems = {v.sysid: " ".join(v.problems) for v in pre.vehicles}
+    assert "not armable" in problems[1] and "not armable" in problems[2]
+    assert "5.0 m from its show home" in problems[3]
+    assert pre.vehicles[2].home_error_m == pytest.approx(5.0, abs=0.2)
+    assert "pre-flight refused: 3 of 3" in pre.summary()
+
+
+def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path) -> None:  # noqa: ANN001
+    show = line_show(2)
+    base = free_ports(2)
+    with SitlThread(_homes(show)[:1], base, SPEEDUP):
+        with pytest.raises(PreflightFailed) as exc:
+            fly_show(show, [("127.0.0.1", base), ("127.0.0.1", base + 1)], None, FlightConfig(),
+                     PreflightConfig(connect_timeout_s=2.0, min_battery_pct=101.0), FAST_LINKS,
+                     Outputs(tmp_path / "refused.json"))
+    checks = {v.sysid: v.problems for v in exc.value.report.vehicles}
+    assert any("battery 100% < 101%" in p for p in checks[1])
+    assert checks[2] == ["no heartbeat within 2 s"]
+    saved = json.loads((tmp_path / "refused.json").read_text())
+    assert saved["landed"] is False and "refused" in saved["refused"]
+
+
+def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN001
+    show = line_show(3)
+    report, final = _fly(show, free_ports(3), tmp_path)
+    assert report["landed"] is True and not report["aborted"]
+    assert all(not armed and phase == "ON_GROUND" for armed, phase, _ in final.values())
+    cp = report["closest_pair"]
+    assert 3.5 < cp["distance_m"] <= 4.1  # planned 4 m apart
+    for tr in report["tracking"].values():
+        assert tr["samples"] > 100 and tr["rms_m"] < 1.0 and tr["max_m"] < 3.0
+    assert report["led_timing"]["switches"] == 6 and report["led_timing"]["missed"] == 0
+    assert report["led_timing"]["max_s"] < 0.25
+    assert report["loop"]["rate_hz_show"] > 9.0
+    assert not [e for e in report["events"] if e["kind"] not in ("landed",)]
+    assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
+
+
+def test_lost_link_is_avoided_and_lands_on_its_own(free_ports) -> None:  # noqa: ANN001
+    show = line_show(3)
+    state = {"done": False}
+
+    def tick(t, sim, flight):  # noqa: ANN001
+        if t >= 8.0 and not state["done"]:
+            state["done"] = True
+            sim.call(lambda w: w.inject(Fault("link_loss", sysid=2, duration_s=8.0)))
+
+    report, final = _fly(show, free_ports(3), on_tick=tick)
+    kinds = [(e["sysid"], e["kind"]) for e in report["events"]]
+    assert (2, "link_lost") in kinds and (2, "link_regained") in kinds
+    assert (2, "vehicle_failsafe") in kinds  # it landed on its own setpoint-loss failsafe
+    assert report["landed"] is True and all(not a for a, _, _ in final.values())
+    assert report["closest_pair"]["distance_m"] > 2.0
+
+
+def test_drift_flag_and_bubble_fence(free_ports) -> None:  # noqa: ANN001
+    """GPS glitches: vehicle 3's estimate jumps 5 m (flagged, flies on), vehicle 1's 12 m (sent to land)."""
+    show = line_show(3, spacing_m=6.0)
+    state = {"done": False}
+
+    def tick(t, sim, flight):  # noqa: ANN001
+        if t >= 8.0 and not state["done"]:
+            state["done"] = True
+            sim.call(lambda w: w.inject(Fault("gps_glitch", sysid=1, duration_s=30.0, offset_m=(12.0, 0.0, 0.0))))
+            sim.call(lambda w: w.inject(Fault("gps_glitch", sysid=3, duration_s=30.0, offset_m=(5.0, 0.0, 0.0))))
+
+    report, final = _fly(show, free_ports(3), on_tick=tick)
+    kinds = [(e["sysid"], e["kind"]) for e in report["events"]]
+    assert (1, "bubble_fence") in kinds
+    assert (3, "drift") in kinds and (3, "bubble_fence") not in kinds
+    assert report["landed"] is True and all(not a for a, _, _ in final.values())
+    landed_t = {e["sysid"]: e["t_s"] for e in report["events"] if e["kind"] == "landed"}
+    assert landed_t[1] < landed_t[3] - 5.0  # vehicle 1 came down early, vehicle 3 finished the show
+
+
+def test_abort_lands_everyone_separated(free_ports) -> None:  # noqa: ANN001
+    show = line_show(3)
+
+    def tick(t, sim, flight):  # noqa: ANN001
+        if t >= 9.0 and not flight.record.aborted:
+            flight.request_abort("test abort")
+
+    report, final = _fly(show, free_ports(3), on_tick=tick)
+    assert report["aborted"] is True and report["landed"] is True
+    assert any(e["kind"] == "abort" for e in report["events"])
+    assert all(not a and p == "ON_GROUND" for a, p, _ in final.values())
+    assert report["closest_pair"]["distance_m"] > 3.0
+    landed = [e["t_s"] for e in report["events"] if e["kind"] == "landed"]
+    # flown to the end they touch down at about 27-29 s (plan end 23 s + LAND from 2.5 m);
+    # aborted at 9 s, most are down well before that (SITL's landed detector sometimes takes a while)
+    assert len(landed) == 3 and sorted(landed)[1] < show.duration_s + 2.0, landed
+
+
+def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # noqa: ANN001
+    show = line_show(1)
+    base = free_ports(1)
+    key = bytes(range(32))
+    with SitlThread(_homes(show), base, SPEEDUP, signing_key=key) as sim:
+        with Fleet([("127.0.0.1", base)], config=FAST_LINKS) as rogue:
+            res = rogue.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
+            assert isinstance(res[1].error, CommandTimeout)
+            res = rogue.run_commands([(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
+            assert isinstance(res[1].error, CommandTimeout)
+        assert sim.call(lambda w: (w.vehicles[1].armed, w.vehicles[1].mode.name)) == (False, "STABILIZE")
+        with Fleet([("127.0.0.1", base)], signing_key=key, config=FAST_LINKS) as gcs:
+            assert run_preflight(gcs, show).ok
+            res = gcs.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
+            assert res[1].ok
+            res = gcs.run_commands([(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
+            assert res[1].ok
+        assert sim.call(lambda w: w.vehicles[1].armed) is True
+        assert sim.call(lambda w: w.endpoints[1].counters.rejected_signature) > 0
