@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from shows.model import SafetyEnvelope
 
 #: Transition planners, tried in this order by "auto" (straight, then stagger, then orca).
-TRANSITION_METHODS = ("auto", "straight", "stagger", "orca")
+TRANSITION_METHODS = ("auto", "straight", "stagger", "orca")  # stagger includes the detour
 
 
 @dataclass(frozen=True)

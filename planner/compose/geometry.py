@@ -50,17 +50,33 @@ def auto_size_m(contours: list[np.ndarray], cfg: ComposeConfig) -> float:
 
 
 def assign_layers(points_m: np.ndarray, spacing_m: float) -> np.ndarray:
-    """Depth layer (M,) of each in-plane point (M, 2): greedy colouring so that points closer than
-    spacing_m never share a layer (points taken in contour order)."""
+    """Depth layer (M,) of each in-plane point (M, 2, contour order) so that points closer than
+    spacing_m never share a layer.
+
+    Points go round-robin over L layers along the contour (L from the arc spacing, so two points of a
+    layer are at least sqrt(2) spacings apart along the outline: enough at corners of 90 degrees or
+    more); points that still clash (sharp corners, nearby parts of the outline) are moved greedily to
+    the lowest layer where they clash with nothing.
+    """
+    m = len(points_m)
     tree = cKDTree(points_m)
-    layer = np.full(len(points_m), -1, dtype=int)
-    for i in range(len(points_m)):
-        near = tree.query_ball_point(points_m[i], spacing_m * (1 - 1e-9))
-        used = {int(layer[j]) for j in near if layer[j] >= 0}
-        k = 0
-        while k in used:
-            k += 1
-        layer[i] = k
+    close = tree.query_pairs(spacing_m * (1 - 1e-9), output_type="ndarray")
+    if len(close) == 0:
+        return np.zeros(m, dtype=int)
+    arc = contour_length(points_m) / m
+    n_layers = min(m, max(1, int(np.ceil(2**0.5 * spacing_m / max(arc, 1e-9)))))
+    layer = np.arange(m) % n_layers
+    neighbours: list[list[int]] = [[] for _ in range(m)]
+    for i, j in close:
+        neighbours[i].append(int(j))
+        neighbours[j].append(int(i))
+    for i in range(m):
+        clash = {int(layer[j]) for j in neighbours[i]}
+        if layer[i] in clash:
+            k = 0
+            while k in clash:
+                k += 1
+            layer[i] = k
     return layer
 
 

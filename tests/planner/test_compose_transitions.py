@@ -35,7 +35,8 @@ def _show_from(starts: np.ndarray, fill) -> Show:
 def _converging_case() -> tuple[np.ndarray, np.ndarray]:
     """Two drones 3.2 m apart swapping onto a perpendicular pair 4 m apart: optimal (either way) and
     3.2 m / 4 m separated, yet flown straight and synchronized they pass 2.5 m apart. Each goal is
-    within 3 m of the other's start, so neither can go first: staggering cannot help, ORCA must."""
+    within 3 m of the other's start, so neither can go first in place: a staggered detour (via the goals
+    shifted back in depth) or ORCA must."""
     starts = np.array([[0.0, 0.0, H], [3.2, 0.0, H]])
     goals = np.array([[1.6, 0.0, H + 2.0], [1.6, 0.0, H - 2.0]])
     return starts, goals
@@ -69,7 +70,7 @@ def test_converging_case_collides_if_flown_straight() -> None:
 @pytest.mark.parametrize("case, method, expected", [
     (_crossing_case, "auto", "stagger"),
     (_crossing_case, "orca", "orca"),
-    (_converging_case, "auto", "orca"),
+    (_converging_case, "auto", "detour"),
     (_converging_case, "orca", "orca"),
 ])
 def test_conflicting_transition_is_safe_in_the_show(case, method: str, expected: str) -> None:
@@ -98,12 +99,12 @@ def test_restricted_methods_refuse_what_they_cannot_do() -> None:
     starts, goals = _converging_case()
     with pytest.raises(ComposeError, match="conflicting pairs"):
         plan_transition(starts, goals, replace(CFG, transition="straight"))
-    with pytest.raises(ComposeError, match="no staggered schedule"):
-        plan_transition(starts, goals, replace(CFG, transition="stagger"))
+    # staggering in place cannot order the pair; "stagger" then detours (never falls back to ORCA)
+    assert plan_transition(starts, goals, replace(CFG, transition="stagger")).method == "detour"
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_crowded_random_swaps_are_made_safe(seed: int) -> None:
+@pytest.mark.parametrize("seed, method", [(0, "auto"), (1, "auto"), (2, "auto"), (3, "auto"), (1, "orca")])
+def test_crowded_random_swaps_are_made_safe(seed: int, method: str) -> None:
     """Dense random starts and goals (>= 3.05 m apart, far below the CAPT bound) in a small box: the
     optimal assignment flown straight conflicts, the planned transition does not."""
     from planner.compose import hungarian
@@ -120,8 +121,8 @@ def test_crowded_random_swaps_are_made_safe(seed: int) -> None:
 
     starts, goals = spaced(16), spaced(16)
     goals = goals[hungarian(starts, goals)]
-    plan = plan_transition(starts, goals, CFG)
-    assert plan.straight_conflicts > 0 and plan.method in ("stagger", "orca")
+    plan = plan_transition(starts, goals, replace(CFG, transition=method))
+    assert plan.straight_conflicts > 0 and plan.method in (("stagger", "detour") if method == "auto" else ("orca",))
     show = _show_from(starts, lambda tracks, t0: apply_transition(tracks, plan, t0, starts, goals))
     report = check_show(show)
     assert report.ok, (plan.method, report.summary_lines())
