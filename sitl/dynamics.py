@@ -137,6 +137,8 @@ class QuadDynamics:
         for i in range(4):
             cmd = min(max(rotor_cmd_n[i], 0.0), af.rotor_max_thrust_n) * self.rotor_health[i]
             thrust[i] += (cmd - thrust[i]) * alpha
+            if thrust[i] < 1e-6:
+                thrust[i] = 0.0  # no denormals: they make the float arithmetic crawl
             self._thrust_nodes[i].set_double_value(thrust[i])
         # rotors 0 and 1 spin one way, 2 and 3 the other: their drag torque yaws the frame
         self._yaw_node.set_double_value(af.yaw_torque_per_thrust_m * (thrust[0] + thrust[1] - thrust[2] - thrust[3]))

@@ -247,7 +247,7 @@ class Endpoint:
         self._expire_peers()
         v = self.vehicle
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER):
+        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER, Mode.BRAKE):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if v.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED

@@ -24,6 +24,7 @@ class Mode(IntEnum):
     LOITER = 5
     RTL = 6
     LAND = 9
+    BRAKE = 17
 
 
 class Phase(IntEnum):
@@ -35,7 +36,7 @@ class Phase(IntEnum):
     LANDING = 4
 
 
-ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER)
+ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER, Mode.BRAKE)
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arming/disarming (ArduPilot's magic number)
 FORCE_MAGIC = 21196.0
 #: rotor thrust while armed on the ground (spin at idle), fraction of max
@@ -164,7 +165,8 @@ class Vehicle:
         self.setpoint_stream = False
         pos = self.est_pos_ned_m()
         self.ctrl.speed_xy_limit_m_s = self.cfg.max_speed_xy_m_s
-        if mode in (Mode.LOITER, Mode.GUIDED):
+        if mode in (Mode.LOITER, Mode.GUIDED, Mode.BRAKE):
+            # BRAKE (MAVSDK's "hold" on ArduPilot) stops and holds, as LOITER does without sticks
             self.target = Target(pos_ned_m=pos, yaw_rad=self.dyn.state.yaw_rad)
         elif mode == Mode.LAND:
             self.target = Target(pos_ned_m=pos)

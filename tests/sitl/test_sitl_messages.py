@@ -98,7 +98,7 @@ def test_set_mode_message_and_modes(one):
         gcs.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
         fly(world, gcs, 1.1)
         assert gcs.last("HEARTBEAT").custom_mode == mode
-    gcs.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 17)  # BRAKE: not flown here
+    gcs.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)  # AUTO: not flown here
     fly(world, gcs, 0.2)
     acks = [m.result for m in gcs.of_type("COMMAND_ACK") if m.command == mavlink.MAVLINK_MSG_ID_SET_MODE]
     assert acks == [0, 0, 0, 0, 0, mavlink.MAV_RESULT_DENIED]

@@ -29,29 +29,29 @@
       <location unit="M"><x>-0.15</x><y>0.15</y><z>-0.10</z></location>
       <static_friction>0.8</static_friction>
       <dynamic_friction>0.5</dynamic_friction>
-      <spring_coeff unit="N/M">1500</spring_coeff>
-      <damping_coeff unit="N/M/SEC">60</damping_coeff>
+      <spring_coeff unit="N/M">600</spring_coeff>
+      <damping_coeff unit="N/M/SEC">15</damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="foot1">
       <location unit="M"><x>0.15</x><y>-0.15</y><z>-0.10</z></location>
       <static_friction>0.8</static_friction>
       <dynamic_friction>0.5</dynamic_friction>
-      <spring_coeff unit="N/M">1500</spring_coeff>
-      <damping_coeff unit="N/M/SEC">60</damping_coeff>
+      <spring_coeff unit="N/M">600</spring_coeff>
+      <damping_coeff unit="N/M/SEC">15</damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="foot2">
       <location unit="M"><x>-0.15</x><y>-0.15</y><z>-0.10</z></location>
       <static_friction>0.8</static_friction>
       <dynamic_friction>0.5</dynamic_friction>
-      <spring_coeff unit="N/M">1500</spring_coeff>
-      <damping_coeff unit="N/M/SEC">60</damping_coeff>
+      <spring_coeff unit="N/M">600</spring_coeff>
+      <damping_coeff unit="N/M/SEC">15</damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="foot3">
       <location unit="M"><x>0.15</x><y>0.15</y><z>-0.10</z></location>
       <static_friction>0.8</static_friction>
       <dynamic_friction>0.5</dynamic_friction>
-      <spring_coeff unit="N/M">1500</spring_coeff>
-      <damping_coeff unit="N/M/SEC">60</damping_coeff>
+      <spring_coeff unit="N/M">600</spring_coeff>
+      <damping_coeff unit="N/M/SEC">15</damping_coeff>
     </contact>
   </ground_reactions>
   <propulsion/>
