@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.compose import ComposeConfig, FormationInput, compose_show
+from planner.compose import ComposeConfig, ComposeError, FormationInput, compose_show
 from planner.compose.synthetic import SHAPE_RGB, SHAPES, synthetic_points
 from shows.safety import CheckConfig
 
@@ -64,7 +64,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{'show_s':>7} {'closest_m':>9} {'flown/straight':>14} {'layers':>6} {'viol':>4}  methods")
     bad = 0
     for n in args.sizes:
-        f = run(n, args.save_dir, replace(ComposeConfig(), spacing_m=args.spacing_m))
+        try:
+            f = run(n, args.save_dir, replace(ComposeConfig(), spacing_m=args.spacing_m))
+        except ComposeError as exc:
+            print(f"{n:>6} FAILED: {exc}", flush=True)
+            bad += 1
+            continue
         bad += f["violations"]
         counts = {m: f["methods"].count(m) for m in dict.fromkeys(f["methods"])}
         print(f"{n:>6} {f['placement_s']:>8.3f} {f['assignment_s']:>8.3f} {f['transitions_s']:>9.3f} "
@@ -72,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{f['flown_m'] / f['straight_m']:>14.6f} {f['layers']:>6} {f['violations']:>4}  {counts}"
               f"   (max v_xy {f['max_speed_xy']:.2f}, v_z {f['max_speed_z']:.2f} m/s, a {f['max_accel']:.2f} m/s², "
               f"alt {f['max_alt']:.1f} m)", flush=True)
-    print("zero violations at every size" if bad == 0 else f"VIOLATIONS: {bad}")
+    print("zero violations at every size" if bad == 0 else f"FAILED OR VIOLATED: {bad} size(s)")
     return 0 if bad == 0 else 1
 
 

@@ -110,7 +110,7 @@ class ShowRecorder:
         pos, _, _ = show.sample_positions(t)
         rgb = np.clip(show.sample_colours(t), 0, 255).astype(np.uint8)
         n_trail = max(2, int(round(trail_s / dt_s)))
-        ids = [str(d.id) for d in show.drones]
+        ids = [str(d.id) for d in show.drones] if show.drone_count <= 100 else None  # labels are costly
         for k, tk in enumerate(t):
             rec.set_time(TIMELINE, duration=float(tk))
             colours = rgb[:, k]

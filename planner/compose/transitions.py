@@ -31,6 +31,8 @@ from .motion import (
 #: Plans keep this much more than the minimum distance (the checker then has slack).
 PLAN_CUSHION = 1.01
 MAX_STAGGER_GROUPS = 64
+#: Preferred-velocity jitter of successive ORCA attempts.
+ORCA_JITTERS_M_S = (0.05, 0.3, 0.8)
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,7 +151,8 @@ def plan_stagger(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -> n
     return group
 
 
-def _orca(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -> tuple[np.ndarray, ...]:
+def _orca(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig, jitter_m_s: float = 0.05,
+          seed: int = 0) -> tuple[np.ndarray, ...]:
     import rvo23d
 
     env, dt = cfg.safety, cfg.orca_dt_s
@@ -165,7 +168,7 @@ def _orca(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -> tuple[np
         sim.addAgent(tuple(float(x) for x in p))
     pos, vel = starts.copy(), np.zeros_like(starts)
     ts, ps, vs = [0.0], [pos.copy()], [vel.copy()]
-    rng = np.random.default_rng(0)  # tiny deterministic jitter breaks symmetric ORCA deadlocks
+    rng = np.random.default_rng(seed)  # small deterministic jitter breaks symmetric ORCA deadlocks
     dist0 = float(np.max(np.linalg.norm(goals - starts, axis=1)))
     max_steps = int((dist0 / min(v_xy, v_z) * 4 + 120) / dt)
     for step in range(1, max_steps + 1):
@@ -175,7 +178,7 @@ def _orca(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -> tuple[np
             break
         speed = np.minimum(np.sqrt(2 * a_max * 0.7 * dn), dn / dt)
         pref = d / np.maximum(dn, 1e-9)[:, None] * speed[:, None]
-        pref += rng.normal(0.0, 0.05, pref.shape) * (dn > 0.5)[:, None]
+        pref += rng.normal(0.0, jitter_m_s, pref.shape) * (dn > 0.5)[:, None]
         # the padding fades out over the last metres, so goals only min distance apart stay reachable
         r_i = r_near + (r_far - r_near) * np.clip(dn / 5.0, 0.0, 1.0)
         for i in range(n):
@@ -272,10 +275,19 @@ def plan_transition(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig) -
             return plan
         if method == "stagger":
             raise ComposeError("no staggered schedule found; use --transition auto or orca")
-    t, pos, vel = _orca(starts, goals, cfg)
-    closest = orca_min_distance(pos)
-    if closest < env.min_distance_m:
-        raise ComposeError(f"ORCA transition comes {closest:.2f} m close (< {env.min_distance_m:g} m)")
+    failure = ""
+    for attempt, jitter in enumerate(ORCA_JITTERS_M_S):  # a deadlock or a close call: retry with more jitter
+        try:
+            t, pos, vel = _orca(starts, goals, cfg, jitter, seed=attempt)
+        except ComposeError as exc:
+            failure = str(exc)
+            continue
+        closest = orca_min_distance(pos)
+        if closest >= env.min_distance_m:
+            break
+        failure = f"ORCA transition comes {closest:.2f} m close (< {env.min_distance_m:g} m)"
+    else:
+        raise ComposeError(f"{failure} (after {len(ORCA_JITTERS_M_S)} tries)")
     return TransitionPlan("orca", float(t[-1]), orca_t_s=t, orca_pos_m=pos, orca_vel_m_s=vel,
                           straight_conflicts=n_conf)
 
