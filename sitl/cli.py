@@ -56,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
 def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | None, list]:
     from sitl.endpoint import read_signing_key
     from sitl.faults import parse_fault_spec
-    from sitl.fleet import FleetConfig
+    from sitl.fleet import FleetConfig, make_specs
     from sitl.homes import read_homes
 
     try:
@@ -81,6 +81,9 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
                       duration_s=args.duration, origin=origin, vehicle=vcfg)
     key = read_signing_key(args.signing_key) if args.signing_key else None
     faults = [parse_fault_spec(s) for s in args.fault]
+    make_specs(cfg, homes)  # validates counts, ports and homes now, before any process starts
+    if args.rerun is not None and not args.rerun.parent.is_dir():
+        raise ConfigError(f"--rerun: folder {args.rerun.parent} does not exist")
     return cfg, homes, origin, key, faults
 
 
@@ -148,7 +151,8 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:  # noqa: ANN001
         last = cfg.base_port + cfg.drones - 1
         say(f"{cfg.drones} vehicles on udp {cfg.host}:{cfg.base_port}-{last} (sysid 1-{cfg.drones}), "
             f"{len(fleet.workers)} workers, speedup {cfg.speedup or 'max'}{', lock-step' if cfg.lockstep else ''}, "
-            f"signing {'on' if key else 'off'}, pid {os.getpid()}")
+            f"signing {'on' if key else 'off'}, pid {os.getpid()}, worker pids "
+            f"{[w.process.pid for w in fleet.workers]}")
         wall0 = time.monotonic()
         next_fault_check = 0.0
         while fleet.poll(0.05) and stopping["sig"] is None:
