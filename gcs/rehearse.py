@@ -111,6 +111,7 @@ class SitlProcess:
         self.lines: deque[str] = deque(maxlen=200)
         self.proc: subprocess.Popen | None = None
         self._ready = threading.Event()
+        self._reader: threading.Thread | None = None
 
     def _read(self) -> None:
         assert self.proc is not None and self.proc.stdout is not None
@@ -122,7 +123,8 @@ class SitlProcess:
     def __enter__(self) -> SitlProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        threading.Thread(target=self._read, name="sitl-output", daemon=True).start()
+        self._reader = threading.Thread(target=self._read, name="sitl-output", daemon=True)
+        self._reader.start()
         end = time.monotonic() + self.cfg.start_timeout_s
         while not self._ready.wait(0.2):
             if self.proc.poll() is not None or time.monotonic() > end:
@@ -143,6 +145,10 @@ class SitlProcess:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(5.0)
+        if self._reader is not None:
+            self._reader.join(5.0)
+        if p.stdout is not None:
+            p.stdout.close()
         return p.returncode
 
     def __exit__(self, *exc: object) -> None:

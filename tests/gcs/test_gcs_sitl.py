@@ -195,3 +195,30 @@ def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # no
             assert res[1].ok
         assert sim.call(lambda w: w.vehicles[1].armed) is True
         assert sim.call(lambda w: w.endpoints[1].counters.rejected_signature) > 0
+
+
+def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports) -> None:  # noqa: ANN001
+    """B loses its link at 6 s and stays at the spot A is planned to fly into at 15 s: A must go around.
+
+    Control run (not repeated here): with ORCA effectively off (radius 0.01 m, no obstacle growth) the
+    true closest approach was 1.53-1.56 m; with the defaults 5.7 m.
+    """
+    from tests.gcs.showkit import crossing_show
+
+    show = crossing_show()
+    state = {"lost": False, "min_true_m": np.inf}
+
+    def tick(t, sim, flight):  # noqa: ANN001
+        if t >= 6.0 and not state["lost"]:
+            state["lost"] = True
+            sim.call(lambda w: w.inject(Fault("link_loss", sysid=1, duration_s=20.0)))
+        a, b = sim.call(lambda w: (np.array(w.vehicles[2].dyn.state.pos_ned_m), np.array(w.vehicles[1].dyn.state.pos_ned_m)))
+        if -a[2] > 0.5 and -b[2] > 0.5:
+            state["min_true_m"] = min(state["min_true_m"], float(np.linalg.norm(a - b)))
+
+    report, final = _fly(show, free_ports(2), on_tick=tick, link_timeout_s=1.0)
+    kinds = [(e["sysid"], e["kind"]) for e in report["events"]]
+    assert (1, "link_lost") in kinds
+    # true distance (JSBSim state), never inside ORCA's protected spheres (2 x 1 m)
+    assert state["min_true_m"] > 2.0, state
+    assert all(not a for a, _, _ in final.values())

@@ -1,0 +1,81 @@
+"""End to end: ``clipswarm rehearse`` starts a real ``clipswarm sitl`` fleet (subprocess, JSBSim, UDP),
+flies a show against it with signing and an injected link loss, stops it, and writes the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from clipswarm.cli import main
+from shows.io import write_show
+from tests.gcs.showkit import line_show
+
+
+def _free_base(n: int) -> int:
+    for base in range(26000, 30000, n + 3):
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP ports")
+
+
+def test_rehearse_signed_fleet_with_link_loss(tmp_path) -> None:  # noqa: ANN001
+    show = tmp_path / "line.json"
+    write_show(line_show(3), show)
+    key = tmp_path / "show.key"
+    key.write_text(os.urandom(32).hex() + "\n")
+    faults = tmp_path / "faults.txt"
+    faults.write_text("# show-time faults\nlink_loss:sysid=2,at=8,duration=3\n")
+    report = tmp_path / "out" / "flight.json"
+    report.parent.mkdir()
+    code = main(["rehearse", str(show), "--speedup", "4", "--base-port", str(_free_base(3)), "--signing-key", str(key),
+                 "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--quiet"])
+    assert code == 0
+    rep = json.loads(report.read_text())
+    assert rep["landed"] is True
+    assert rep["rehearsal"]["faults"][0]["fault"] == "link_loss:sysid=2,duration=3"
+    assert 8.0 <= rep["rehearsal"]["faults"][0]["t_s"] < 8.5
+    kinds = {(e["sysid"], e["kind"]) for e in rep["events"]}
+    assert (2, "link_lost") in kinds and (2, "link_regained") in kinds
+    assert rep["closest_pair"]["distance_m"] > 3.0
+    assert report.with_suffix(".png").stat().st_size > 10_000
+    # the Rerun recording holds the planned and the flown trajectories
+    out = subprocess.run([sys.executable, "-c", "import rerun as rr, sys; "
+                          "print(sorted({c.entity_path for c in rr.chunk.RrdReader(sys.argv[1]).stream().to_chunks()}))",
+                          str(tmp_path / "f.rrd")], capture_output=True, text=True, timeout=120)
+    assert "/flight/planned" in out.stdout and "/flight/flown" in out.stdout, out.stderr
+
+
+@pytest.mark.slow
+def test_rehearse_without_key_cannot_fly_a_signed_fleet(tmp_path, capsys) -> None:  # noqa: ANN001
+    """The fleet ignores unsigned traffic: a GCS without the key is not even answered, so it refuses to fly."""
+    show = tmp_path / "one.json"
+    write_show(line_show(1), show)
+    key = tmp_path / "show.key"
+    key.write_text(os.urandom(32).hex())
+    # rehearse passes the key to both sides; here we start the fleet signed and fly unsigned
+    base = _free_base(1)
+    sitl = subprocess.Popen([sys.executable, "-m", "clipswarm", "sitl", "--drones", "1", "--base-port", str(base),
+                             "--show", str(show), "--signing-key", str(key), "--quiet"])
+    try:
+        code = main(["fly", str(show), "--fleet", f"udpout:127.0.0.1:{base}", "--connect-timeout-s", "15",
+                     "--report", str(tmp_path / "r.json"), "--quiet", "--ack-timeout-s", "0.3", "--retries", "1"])
+    finally:
+        sitl.terminate()
+        sitl.wait(15)
+    assert code == 1
+    assert "no heartbeat" in capsys.readouterr().err

@@ -1,0 +1,60 @@
+"""``clipswarm fly`` / ``rehearse`` commands: bad input (exit 2, one line), refusal (exit 1), a flight."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from clipswarm.cli import main
+from shows.io import write_show
+from tests.gcs.showkit import line_show
+from tests.gcs.sitl_peer import SitlThread
+
+
+@pytest.fixture
+def show_file(tmp_path):  # noqa: ANN001, ANN201
+    p = tmp_path / "line.json"
+    write_show(line_show(2), p)
+    return p
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--fleet", "udp:1.2.3.4:5"], "is not udpout:HOST:PORT"),
+    (["--fleet", "udpout:127.0.0.1:14550+2", "--signing-key", "/nonexistent/key"], "cannot read signing key"),
+    (["--fleet", "udpout:127.0.0.1:14550+2", "--origin", "north"], "--origin must be LAT,LON"),
+])
+def test_fly_bad_input_exits_2(show_file, capsys, argv, message) -> None:  # noqa: ANN001
+    assert main(["fly", str(show_file), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("clipswarm fly:") and message in err[0]
+
+
+def test_fly_bad_show_exits_2(tmp_path, capsys) -> None:  # noqa: ANN001
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "clipswarm-show", "version": 99}')
+    assert main(["fly", str(bad), "--fleet", "udpout:127.0.0.1:14550"]) == 2
+    assert "version" in capsys.readouterr().err
+    assert main(["rehearse", str(tmp_path / "missing.json")]) == 2
+
+
+def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_path, free_ports, capsys) -> None:  # noqa: ANN001
+    base = free_ports(2)
+    report = tmp_path / "rep.json"
+    # vehicle 2 stands 8 m north of where the show wants it; the show has no geodetic origin, so the
+    # frame is fitted to the mean home and each vehicle is 4 m off
+    with SitlThread([(0.0, 0.0), (8.0, 4.0)], base, 5.0):
+        code = main(["fly", str(show_file), "--fleet", f"udpout:127.0.0.1:{base}+2", "--report", str(report),
+                     "--connect-timeout-s", "5", "--quiet"])
+    assert code == 1
+    out = capsys.readouterr().err
+    assert "pre-flight refused" in out and "from its show home" in out
+    assert json.loads(report.read_text())["landed"] is False
+    base = free_ports(2)
+    with SitlThread([(0.0, 0.0), (0.0, 4.0)], base, 5.0):
+        code = main(["fly", str(show_file), "--fleet", f"udpout:127.0.0.1:{base}+2", "--report", str(report),
+                     "--speedup", "5", "--clock", "vehicle", "--quiet"])
+    assert code == 0
+    rep = json.loads(report.read_text())
+    assert rep["landed"] is True and rep["closest_pair"]["distance_m"] > 3.5
+    assert report.with_suffix(".png").exists()
