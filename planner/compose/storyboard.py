@@ -20,7 +20,7 @@ def storyboard_png(show: Show, columns: int = 3) -> bytes:
     panels = list(show.formations)
     cols = max(1, min(columns, len(panels)))
     rows = max(1, math.ceil(len(panels) / cols))
-    fig = plt.figure(figsize=(4.2 * cols, 4.2 * rows), facecolor="black")
+    fig = plt.figure(figsize=(4.2 * cols, 4.8 * rows), facecolor="black")
     everything, _, _ = show.sample_positions(np.linspace(0, show.duration_s, 60))
     lo, hi = everything.reshape(-1, 3).min(axis=0), everything.reshape(-1, 3).max(axis=0)
     for k, f in enumerate(panels):
