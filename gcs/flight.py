@@ -105,6 +105,8 @@ class FlightRecord:
     events: list[Event] = field(default_factory=list)
     final_armed: list[bool] = field(default_factory=list)
     final_role: list[int] = field(default_factory=list)
+    #: wall milliseconds spent computing each tick (telemetry in, roles, ORCA, setpoints and LEDs out)
+    tick_ms: list[float] = field(default_factory=list)
     setpoints_sent: int = 0
     overruns: int = 0
     aborted: bool = False
@@ -209,7 +211,9 @@ class Flight:
             self.t = self.clock.now()
             if self.on_tick is not None:
                 self.on_tick(self.t)
+            c0 = time.perf_counter()
             self.tick()
+            self.record.tick_ms.append((time.perf_counter() - c0) * 1e3)
             if all(Role(r) in (Role.DONE, Role.OUT) for r in self.role):
                 break
             if self.t > self.tl.end_s + cfg.landed_timeout_s:

@@ -109,6 +109,8 @@ def loop_stats(rec: FlightRecord, speedup: float) -> dict:
         "period_ms_wall_p99": round(float(np.percentile(w, 99) * 1e3), 2),
         "period_ms_wall_max": round(float(w.max() * 1e3), 2),
         "speedup": speedup,
+        "tick_ms_mean": round(float(np.mean(rec.tick_ms)), 3) if rec.tick_ms else None,
+        "tick_ms_p99": round(float(np.percentile(rec.tick_ms, 99)), 3) if rec.tick_ms else None,
         "setpoints_sent": rec.setpoints_sent,
         "overruns": rec.overruns,
     }
