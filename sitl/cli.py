@@ -47,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="LOCAL_POSITION_NED / GLOBAL_POSITION_INT / ATTITUDE rate")
     p.add_argument("--wind", type=float, default=v.wind_speed_m_s, help="steady wind speed, m/s")
     p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
+    p.add_argument("--turbulence", type=int, default=v.turbulence_severity,
+                   help="Dryden turbulence severity 0..7 (scaled by --wind; 0 = off)")
     p.add_argument("--duration", type=float, default=f.duration_s,
                    help="stop after this much simulated time, seconds; 0 = until Ctrl-C")
     p.add_argument("--quiet", action="store_true", help="print only errors")
@@ -75,7 +77,9 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
         raise ConfigError("--telemetry-hz must be 1..50")
     drones = args.drones
     vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=args.telemetry_hz, wind_speed_m_s=args.wind,
-                               wind_dir_deg=args.wind_dir)
+                               wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence)
+    if not 0 <= args.turbulence <= 7:
+        raise ConfigError("--turbulence must be 0..7")
     cfg = FleetConfig(drones=drones, base_port=args.base_port, host=args.host, speedup=args.speedup,
                       lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
                       duration_s=args.duration, origin=origin, vehicle=vcfg)

@@ -41,7 +41,7 @@ class ControllerGains:
 
     pos_xy_p: float = 1.0
     pos_z_p: float = 1.0
-    vel_xy_p: float = 2.2
+    vel_xy_p: float = 3.0
     vel_xy_i: float = 0.6
     vel_z_p: float = 4.0
     vel_z_i: float = 1.5
@@ -89,6 +89,9 @@ class VehicleConfig:
     #: steady wind blowing FROM this direction (degrees from north) at this speed
     wind_speed_m_s: float = 0.0
     wind_dir_deg: float = 0.0
+    #: JSBSim MIL-F-8785C Dryden turbulence scaled by wind_speed_m_s: 0 off, 1..7 severity
+    #: (probability-of-exceedance index; 3 is "light to moderate")
+    turbulence_severity: int = 0
     #: telemetry (LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE) rate, Hz
     telemetry_hz: float = 10.0
     airframe: AirframeConfig = field(default_factory=AirframeConfig)

@@ -129,6 +129,13 @@ class QuadDynamics:
         for node, w in zip(self._wind_nodes, wind_ned_m_s, strict=False):
             node.set_double_value(w / FT_M)
 
+    def set_turbulence(self, severity: int, wind_at_6m_m_s: float) -> None:
+        """Dryden (MIL-F-8785C) turbulence of ``severity`` 1..7 for a wind of ``wind_at_6m_m_s``; 0 = off."""
+        fdm = self.fdm
+        fdm["atmosphere/turb-type"] = 3 if severity > 0 else 0
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = max(wind_at_6m_m_s, 0.0) / FT_M
+        fdm["atmosphere/turbulence/milspec/severity"] = min(max(int(severity), 0), 7)
+
     def step(self, rotor_cmd_n: list[float]) -> RigidState:
         """Advance one dt with commanded rotor thrusts (N, ArduPilot quad-X order); returns the new state."""
         af = self.airframe

@@ -95,6 +95,7 @@ class Vehicle:
         self.led_rgb = (0, 0, 0)
         self.faults = Faults()
         self.events = Events()
+        self._turbulence = 0
         self.apply_wind()
 
     # ------------------------------------------------------------------ state
@@ -143,6 +144,9 @@ class Vehicle:
         g = self.faults.gust_ned_m_s
         # wind FROM direction d blows TOWARDS d + 180 deg
         self.dyn.set_wind((-s * math.cos(d) + g[0], -s * math.sin(d) + g[1], g[2]))
+        if self.cfg.turbulence_severity != self._turbulence:
+            self._turbulence = self.cfg.turbulence_severity
+            self.dyn.set_turbulence(self.cfg.turbulence_severity, s)
 
     # ------------------------------------------------------------------ commands
     def set_mode(self, mode_number: int) -> tuple[bool, str]:
@@ -310,6 +314,13 @@ class Vehicle:
                 self.phase = Phase.IN_AIR
                 self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s
                 self.events.say(6, "Takeoff complete")
+        tp = self.target.pos_ned_m
+        if self.mode == Mode.GUIDED and tp is not None and self.phase == Phase.IN_AIR and not self.holding:
+            # between setpoints the position target moves on with its velocity (ArduPilot's pos-vel
+            # guided mode), so a 10-20 Hz stream does not make a staircase
+            tv = self.target.vel_ned_m_s
+            if tv != (0.0, 0.0, 0.0):
+                self.target.pos_ned_m = (tp[0] + tv[0] * dt, tp[1] + tv[1] * dt, tp[2] + tv[2] * dt)
         if self.mode == Mode.GUIDED and self.setpoint_stream and not self.holding:
             if self.time_s - self.last_setpoint_s > cfg.guided_hold_timeout_s:
                 self.holding = True
