@@ -237,8 +237,10 @@ def _phased(starts: np.ndarray, goals: np.ndarray, group: np.ndarray, cfg: Compo
 def _detour(starts: np.ndarray, goals: np.ndarray, cfg: ComposeConfig, n_conf: int) -> TransitionPlan | None:
     """Stagger to the goals shifted in depth (away from the audience, clear of the starts), then
     translate everyone forward together (a pure translation keeps every distance)."""
-    clear = 2 * cfg.formation_spacing_m()
-    offset = np.array([0.0, float(starts[:, 1].max() - goals[:, 1].min()) + clear, 0.0])
+    clear = float(starts[:, 1].max() - goals[:, 1].min()) + 2 * cfg.formation_spacing_m()
+    # steep paths (depth >= 2 x the in-plane move) rarely pass next to a waiting or parked drone
+    in_plane = float(np.linalg.norm((goals - starts)[:, [0, 2]], axis=1).max(initial=0.0))
+    offset = np.array([0.0, max(clear, 2.0 * in_plane), 0.0])
     parked = goals + offset
     group = plan_stagger(starts, parked, cfg)
     if group is None:
