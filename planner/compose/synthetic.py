@@ -56,3 +56,30 @@ def synthetic_points(name: str, m: int) -> np.ndarray:
     if name not in SHAPES:
         raise KeyError(f"unknown synthetic shape {name!r}; choose from {', '.join(SHAPES)}")
     return resample_closed(SHAPES[name](), m)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write an example show of synthetic formations (no CLIP search): the files in shows/examples/."""
+    import argparse
+    from pathlib import Path
+
+    from shows.io import write_show
+
+    from .compose import FormationInput, compose_show
+
+    p = argparse.ArgumentParser(prog="python -m planner.compose.synthetic", description=main.__doc__)
+    p.add_argument("--drones", type=int, default=30, help="fleet size (default: %(default)s)")
+    p.add_argument("--shapes", default="circle,heart,star", help=f"comma-separated, from {', '.join(SHAPES)}")
+    p.add_argument("--out", type=Path, required=True, help="show file to write")
+    args = p.parse_args(argv)
+    names = [s.strip() for s in args.shapes.split(",")]
+    forms = [FormationInput(w, synthetic_points(w, args.drones), w, SHAPE_RGB[w], prompt=f"synthetic {w}",
+                            scorer="synthetic", score=0.0) for w in names]
+    result = compose_show(forms, args.drones, title=f"synthetic {', '.join(names)} ({args.drones} drones)",
+                          meta={"generator": "python -m planner.compose.synthetic"})
+    write_show(result.show, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
