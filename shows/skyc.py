@@ -142,16 +142,17 @@ def skyc_show_json(show: Show) -> dict[str, Any]:
     environment: dict[str, Any] = {"type": "outdoor"}
     fr = show.frame
     if fr.origin_lat_deg is not None:
-        environment["location"] = {
-            "origin": [fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m],
-            "orientation": (fr.heading_deg + 90.0) % 360.0,
-        }
+        # as Skybrush Studio writes it: [lat x 1e7, lon x 1e7, AMSL in mm], integers
+        origin = [int(round(fr.origin_lat_deg * 1e7)), int(round(fr.origin_lon_deg * 1e7))]
+        if fr.origin_alt_m is not None:
+            origin.append(int(round(fr.origin_alt_m * 1e3)))
+        environment["location"] = {"origin": origin, "orientation": round((fr.heading_deg + 90.0) % 360.0, 3)}
     return {
         "version": 1,
         "meta": meta,
         "environment": environment,
         "settings": {
-            "cues": {"items": []},
+            "cues": {"version": 1, "items": []},
             "validation": {
                 "maxAltitude": env.max_altitude_m,
                 "maxVelocityXY": env.max_speed_xy_m_s,

@@ -64,6 +64,14 @@ def test_skyc_lights_match_the_show(make) -> None:
         np.testing.assert_allclose(back.sample(t)[away], d.lights.sample(t)[away], atol=255 * TICK_S / 1.0)
 
 
+def test_skyc_location_and_settings_follow_skybrush() -> None:
+    doc = read_skyc_json(skyc_bytes(golden_show()))
+    # origin [lat x 1e7, lon x 1e7, AMSL mm]; orientation: bearing of +x = heading (of +y) + 90
+    assert doc["environment"]["location"] == {"origin": [473977000, 85456000, 488000], "orientation": 105.0}
+    assert doc["settings"]["cues"] == {"version": 1, "items": []}
+    assert doc["meta"]["segments"] == {"takeoff": [0.0, 7.0], "show": [7.0, 22.0], "landing": [22.0, 30.0]}
+
+
 def test_light_bytecode_layout() -> None:
     lp = LightProgram([0.0, 1.0, 3.0], [[0, 0, 0], [255, 0, 0], [0, 0, 255]], [False, True, False])
     code = encode_light_program(lp)
