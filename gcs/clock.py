@@ -29,6 +29,7 @@ class ShowClock:
         self._wall0 = 0.0
         self._veh0: float | None = None
         self._last = -np.inf
+        self._offsets: np.ndarray | None = None
 
     def vehicle_time_s(self) -> float | None:
         """Median of the vehicles' clocks, each extrapolated by at most 0.2 s since last heard."""
@@ -45,6 +46,28 @@ class ShowClock:
         self._t0, self._wall0 = t0_s, self._mono()
         self._veh0 = self.vehicle_time_s() if self.source == "vehicle" else None
         self._last = t0_s
+        if self._veh0 is not None:
+            # each vehicle's clock relative to the fleet's median (they may have booted at different times)
+            self._offsets = np.array([
+                (link.state.boot_time_s - self._veh0) if link.state.boot_time_s is not None else 0.0
+                for link in self.fleet.links])
+
+    def ages_s(self) -> np.ndarray:
+        """Show seconds since each vehicle's last position report (inf: never heard).
+
+        On the vehicle clock this is measured in the fleet's own time, so a simulation that stalls
+        (a busy CPU) does not look like every link lost at once.
+        """
+        now = self._mono()
+        states = [link.state for link in self.fleet.links]
+        wall_age = np.array([(now - st.pos_wall_s) * self.speedup for st in states])
+        if self._offsets is None:
+            return wall_age
+        v = self.vehicle_time_s()
+        if v is None:
+            return wall_age
+        own = np.array([st.boot_time_s if st.boot_time_s is not None else -np.inf for st in states])
+        return np.maximum(v - (own - self._offsets), 0.0)
 
     def now(self) -> float:
         """Show seconds (never goes back)."""

@@ -250,19 +250,17 @@ class Flight:
 
     # ------------------------------------------------------------------ one tick
     def _live(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        now = time.monotonic()
         n = self.n
         pos, vel = np.full((n, 3), np.nan), np.zeros((n, 3))
-        age = np.full(n, np.inf)
-        alive = np.zeros(n, bool)
+        age = self.clock.ages_s()
         for i, link in enumerate(self.fleet.links):
             st = link.state
             if st.pos_ned_m is None:
+                age[i] = np.inf
                 continue
-            age[i] = (now - st.pos_wall_s) * self.cfg.speedup
             pos[i] = st.pos_ned_m
             vel[i] = st.vel_ned_m_s
-            alive[i] = age[i] <= self.cfg.link_timeout_s
+        alive = age <= self.cfg.link_timeout_s
         enu = self.frame.ned_to_enu(np.arange(n), np.nan_to_num(pos))
         enu[np.isnan(pos[:, 0])] = np.nan
         v_enu = self.frame.vel_ned_to_enu(vel)

@@ -66,33 +66,38 @@ def tracking(pos: np.ndarray, plan: np.ndarray, role: np.ndarray, lost: np.ndarr
 
 
 def led_timing(show: Show, rec: FlightRecord) -> dict:
-    """Delay of the first LED_CONTROL carrying each hard colour switch of the light program (show s)."""
+    """When each colour keyframe was reached on the LED commands, against the light program (show s).
+
+    Every keyframe whose colour differs from the previous one counts: a hard switch must show its
+    colour at its time, a fade must have arrived there. The delay is that of the first LED_CONTROL
+    carrying exactly that colour, from one tick before the keyframe on (a fade may round to it early).
+    """
     sent: dict[int, list[tuple[float, tuple[int, int, int]]]] = {}
     for t, i, r, g, b in rec.led_sent:
         sent.setdefault(i, []).append((t, (r, g, b)))
-    delays = []
-    missed = 0
-    t_end = rec.t_s[-1] if rec.t_s else 0.0
+    tick = float(np.median(np.diff(rec.t_s))) if len(rec.t_s) > 2 else 0.1
+    delays, missed = [], 0
+    t_first, t_end = (rec.t_s[0], rec.t_s[-1]) if rec.t_s else (0.0, 0.0)
     for i, d in enumerate(show.drones):
         lp = d.lights
         mine = sent.get(i, [])
         for k in range(1, len(lp.t_s)):
             tk = float(lp.t_s[k])
-            if lp.fade[k] or tk > t_end or not rec.t_s or tk < rec.t_s[0]:
+            if np.array_equal(lp.rgb[k], lp.rgb[k - 1]) or not t_first <= tk <= t_end - 1.0:
                 continue
             want = tuple(int(c) for c in lp.rgb[k])
-            hit = [t for t, c in mine if t >= tk - 1e-9 and c == want]
+            hit = [t for t, c in mine if t >= tk - tick - 1e-9 and c == want]
             if hit:
                 delays.append(hit[0] - tk)
             else:
                 missed += 1
-    arr = np.asarray(delays)
+    arr = np.abs(np.asarray(delays))
     return {
-        "switches": int(len(arr)),
+        "keyframes": int(len(arr)),
         "missed": missed,
-        "mean_s": round(float(arr.mean()), 4) if len(arr) else None,
-        "max_s": round(float(arr.max()), 4) if len(arr) else None,
-        "p99_s": round(float(np.percentile(arr, 99)), 4) if len(arr) else None,
+        "mean_abs_s": round(float(arr.mean()), 4) if len(arr) else None,
+        "max_abs_s": round(float(arr.max()), 4) if len(arr) else None,
+        "p99_abs_s": round(float(np.percentile(arr, 99)), 4) if len(arr) else None,
     }
 
 

@@ -135,8 +135,8 @@ def test_led_timing_counts_hard_switches() -> None:
     rec.t_s += [0.0, 20.0]
     rec.led_sent += [(0.0, 0, 0, 0, 255), (5.08, 0, 255, 0, 0), (12.2, 0, 0, 255, 0)]
     lt = led_timing(show, rec)
-    assert lt["switches"] == 2 and lt["missed"] == 0
-    assert lt["max_s"] == pytest.approx(0.2, abs=1e-6) and lt["mean_s"] == pytest.approx(0.14, abs=1e-6)
+    assert lt["keyframes"] == 2 and lt["missed"] == 0
+    assert lt["max_abs_s"] == pytest.approx(0.2, abs=1e-6) and lt["mean_abs_s"] == pytest.approx(0.14, abs=1e-6)
     rec.led_sent.pop()
     assert led_timing(show, rec)["missed"] == 1
 
