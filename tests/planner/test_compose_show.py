@@ -6,6 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 from planner.compose import ComposeConfig, ComposeInputError, FormationInput, compose_show
@@ -90,3 +92,28 @@ def test_bad_inputs_are_refused() -> None:
     with pytest.raises(ComposeInputError, match="ceiling"):
         compose_show([FormationInput("x", synthetic_points("circle", 6))], 6,
                      replace(ComposeConfig(), size_m=200.0))
+
+
+@settings(max_examples=12, deadline=None)
+@given(n=st.integers(min_value=2, max_value=14), seed=st.integers(min_value=0, max_value=10_000),
+       spacing=st.sampled_from([0.0, 3.2]))
+def test_random_formations_give_safe_shows_or_a_clear_refusal(n: int, seed: int, spacing: float) -> None:
+    """Random star-shaped outlines: compose either returns a show that an independent, finer check
+    passes, or refuses with ComposeError — it never returns an unsafe show."""
+    from planner.compose import ComposeError
+    from planner.compose.synthetic import resample_closed
+    from shows.safety import CheckConfig, check_show
+
+    rng = np.random.default_rng(seed)
+    forms = []
+    for k in range(2):
+        angles = np.sort(rng.uniform(0, 2 * np.pi, 7))
+        radii = rng.uniform(0.15, 0.45, 7)
+        poly = np.stack([0.5 + radii * np.cos(angles), 0.5 + radii * np.sin(angles)], axis=1)
+        forms.append(FormationInput(f"f{k}", resample_closed(poly, n)))
+    try:
+        result = compose_show(forms, n, replace(ComposeConfig(), spacing_m=spacing))
+    except ComposeError:
+        return
+    fine = check_show(result.show, CheckConfig(dt_s=0.02))
+    assert fine.ok, fine.summary_lines()
