@@ -53,6 +53,7 @@ class Counters:
     #: datagrams dropped by an injected link loss
     link_dropped: int = 0
     sent: int = 0
+    send_errors: int = 0
     by_type: dict[str, int] = field(default_factory=dict)
 
 
@@ -70,7 +71,7 @@ class _Out:
             try:
                 ep.sock.sendto(buf, peer)
             except OSError:
-                pass  # a peer that went away must not take the vehicle down
+                ep.counters.send_errors += 1  # a peer that went away must not take the vehicle down
         ep.counters.sent += 1
 
 
