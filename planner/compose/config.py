@@ -43,7 +43,8 @@ class ComposeConfig:
     speed_margin: float = 0.9
     """Plans use this fraction of the envelope's speed and acceleration limits."""
     transition: str = "auto"
-    """Transition planner: auto (straight, else stagger, else orca), straight, stagger or orca."""
+    """Transition planner: auto (straight, else stagger, else a staggered depth detour, else ORCA),
+    straight, stagger (in place or detour) or orca."""
     orca_dt_s: float = 0.1
     """ORCA time step (also the keyframe spacing of ORCA transitions)."""
     orca_padding: float = 0.2

@@ -5,6 +5,8 @@
 - stagger: drones move in successive groups; a drone whose straight path conflicts waits for a later
   group; every phase is checked exactly (moving pairs in closed form, moving vs parked by point-to-
   segment distance);
+- detour: when staggering in place cannot order the drones, stagger to the goals shifted back in
+  depth (steep paths, clear of the starts), then translate everyone forward together;
 - orca: reciprocal velocity obstacles in 3D (``rvo23d``) with a padded radius, integrated with the
   envelope's speed and acceleration limits (trapezoidal integration, so the Hermite keyframes it
   leaves have exactly the clamped accelerations), then checked on its keyframes.
