@@ -280,7 +280,9 @@ class Flight:
         roles = self.role
         commanded = ((roles == Role.SHOW) | (roles == Role.ABORT)) & ~self.lost
         airborne = np.isin(roles, [int(r) for r in FLYING]) & np.isfinite(pos[:, 0])
-        obstacle = airborne & ~commanded
+        # a vehicle that drifts is evidently not following its setpoints: the others avoid it alone
+        drifting = self.drift_flagged & (roles == Role.SHOW)
+        obstacle = airborne & (~commanded | drifting)
         target_pos, target_vel = plan_pos.copy(), plan_vel.copy()
         ab = np.flatnonzero(roles == Role.ABORT)
         if len(ab):
@@ -291,8 +293,8 @@ class Flight:
             target_pos[ab] = pos[ab] + step * np.minimum(1.0, cap / np.maximum(dist, 1e-9))
             target_vel[ab] = 0.0
         safe_pos = np.where(np.isfinite(pos), pos, target_pos)
-        corr = self.orca.step(safe_pos, vel, target_pos, target_vel, commanded & np.isfinite(pos[:, 0]),
-                              obstacle, age)
+        corr = self.orca.step(safe_pos, vel, target_pos, target_vel,
+                              commanded & ~drifting & np.isfinite(pos[:, 0]), obstacle, age)
         follow = corr.corrected.copy()
         follow[ab] = True
         send_pos = np.where(follow[:, None], safe_pos + corr.vel_enu_m_s * self.dt_show_s, target_pos)
@@ -332,9 +334,12 @@ class Flight:
         cfg, fleet, tl = self.cfg, self.fleet, self.tl
         for i, link in enumerate(fleet.links):
             r, st, sysid = Role(self.role[i]), link.state, link.sysid
+            z = pos[i, 2]
+            if r == Role.OUT and not self.lost[i] and st.armed and (st.landed_state in (2, 3) or z > 0.5):
+                self._land(i, Role.FAILSAFE, "airborne", "in the air although written off: LAND")
+                continue
             if self.lost[i] or r in (Role.DONE, Role.OUT):
                 continue
-            z = pos[i, 2]
             if r == Role.GROUND:
                 if not np.isfinite(tl.liftoff_s[i]):
                     self.role[i] = Role.OUT
@@ -351,8 +356,9 @@ class Flight:
                 if st.custom_mode in (COPTER_MODES["LAND"], COPTER_MODES["RTL"], COPTER_MODES["LOITER"]) \
                         and Role(self.role[i]) != Role.TAKEOFF:
                     self.role[i] = Role.FAILSAFE
+                    said = st.last_text(time.monotonic() - 3.0)
                     self.event(sysid, "vehicle_failsafe", f"vehicle switched to {st.mode_name}"
-                               + (f": {st.last_text()}" if st.last_text() else ""))
+                               + (f": {said}" if said else ""))
                     continue
             if Role(self.role[i]) == Role.SHOW:
                 if t >= tl.land_s[i]:
@@ -385,7 +391,12 @@ class Flight:
         def after_takeoff(r: CommandResult) -> None:
             if r.attempts > 1:
                 self.event(r.sysid, "retry", f"{r.command}: {r.attempts} attempts")
-            if not r.ok:
+            st = link.state
+            climbing = st.landed_state in (2, 3) or (st.pos_ned_m is not None and st.pos_ned_m[2] < -0.3)
+            if not r.ok and climbing:
+                # an ACK was lost and the retry found it already climbing: the first one worked
+                self.event(r.sysid, "retry", f"{r.command} answered {r.error} to a retry, but it is climbing")
+            elif not r.ok:
                 self.role[i] = Role.OUT
                 self.event(r.sysid, "command_failed", f"{r.error}; it stays on the ground")
                 fleet.send_command(r.sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
