@@ -98,7 +98,7 @@ def run_once(n: int, hz: float, sim_s: float, workers: int) -> dict:
     rx.join(1.0)
     sock.close()
     wall = max(w.wall_s for w in fleet.workers)
-    rows = [r for snap in fleet._latest.values() for r in snap]  # the workers' last state reports
+    rows = fleet.latest_states()
     airborne = sum(1 for r in rows if r[3] and r[1][2] > 4.0)
     return {"airborne": airborne, "n": n, "hz": hz, "rtf": fleet.realtime_factor(), "sim_s": min(w.sim_time_s for w in fleet.workers),
             "wall_s": wall, "msgs_per_sim_s": got["datagrams"] / max(sim_s, 1e-9),

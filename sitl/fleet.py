@@ -85,6 +85,8 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
     conn.send(("ready", wid, [s.sysid for s in specs]))
     try:
         _worker_loop(wid, conn, world, cfg, barrier, stop_evt, record)
+    except (BrokenPipeError, EOFError, ConnectionResetError):
+        pass  # the fleet runner is gone; close the sockets and go
     finally:
         world.close()
 
@@ -96,6 +98,7 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
     report_every = max(1, int(round(1.0 / (cfg.report_hz * dt))))
     wall0 = time.monotonic()
     next_report_wall = wall0 + 1.0
+    parent_pid = os.getppid()
     lockstep = barrier is not None
     while not stop_evt.is_set():
         world.step()
@@ -108,12 +111,19 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
                 try:
                     barrier.wait(timeout=10.0)
                 except threading.BrokenBarrierError:
+                    if stop_evt.is_set():
+                        break
                     lockstep = False
                     conn.send(("notice", wid, world.time_s, 0, 0, "lock-step broken: a worker is gone"))
-            while conn.poll():
-                cmd = conn.recv()
-                if cmd[0] == "fault":
-                    world.inject(cmd[1])
+            if os.getppid() != parent_pid:
+                return  # the fleet runner died: never linger as an orphan
+            try:
+                while conn.poll():
+                    cmd = conn.recv()
+                    if cmd[0] == "fault":
+                        world.inject(cmd[1])
+            except (EOFError, OSError):
+                return
         if world.notices:
             for n in world.notices:
                 conn.send(("notice", wid, n.t_s, n.sysid, n.severity, n.text))
@@ -124,7 +134,7 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
             conn.send(("state", wid, world.time_s, time.monotonic() - wall0, world.snapshot(), dict(world.failed)))
         if cfg.duration_s and world.time_s >= cfg.duration_s:
             break
-    conn.send(("done", wid, world.time_s, time.monotonic() - wall0, dict(world.failed)))
+    conn.send(("done", wid, world.time_s, time.monotonic() - wall0, dict(world.failed), world.snapshot()))
 
 
 # ---------------------------------------------------------------------- parent
@@ -158,6 +168,7 @@ class Fleet:
         self.ctx = mp.get_context("spawn")
         self.stop_evt = self.ctx.Event()
         self.workers: list[WorkerInfo] = []
+        self.barrier: Any = None
         self.failed: dict[int, str] = {}
         self._latest: dict[int, list[tuple]] = {}
 
@@ -167,6 +178,7 @@ class Fleet:
         n_workers = max(1, min(n_workers, len(self.specs)))
         groups = [self.specs[i::n_workers] for i in range(n_workers)]
         barrier = self.ctx.Barrier(n_workers) if self.cfg.lockstep and n_workers > 1 else None
+        self.barrier = barrier
         for wid, group in enumerate(groups):
             parent, child = self.ctx.Pipe()
             sysids = [s.sysid for s in group]
@@ -182,7 +194,10 @@ class Fleet:
                 if time.monotonic() > deadline or not w.process.is_alive():
                     self.shutdown()
                     raise ConfigError(f"worker {w.wid} did not start (vehicles {w.sysids[:5]}...)")
-            msg = w.conn.recv()
+            try:
+                msg = w.conn.recv()
+            except (EOFError, OSError):
+                msg = ("error", w.wid, f"worker exited with code {w.process.exitcode}")
             if msg[0] != "ready":
                 self.shutdown()
                 raise ConfigError(f"worker {w.wid} failed to start: {msg[2]}")
@@ -233,8 +248,9 @@ class Fleet:
             who = f"vehicle sysid {sysid}" if sysid else f"worker {w.wid}"
             self.say(f"t={t:7.2f}s {who}: {text}")
         elif kind == "done":
-            _, _, t, wall, failed = msg
+            _, _, t, wall, failed, snap = msg
             w.sim_time_s, w.wall_s, w.done = t, wall, True
+            self._latest[w.wid] = snap
             self._note_failed(failed)
 
     def _note_failed(self, failed: dict[int, str]) -> None:
@@ -258,6 +274,8 @@ class Fleet:
     def shutdown(self, timeout_s: float = 5.0) -> None:
         """Stop the workers, wait for them, and kill any that do not exit."""
         self.stop_evt.set()
+        if self.barrier is not None:
+            self.barrier.abort()  # release workers waiting for a frame
         deadline = time.monotonic() + timeout_s
         for w in self.workers:
             while w.process.is_alive() and time.monotonic() < deadline:
@@ -271,6 +289,10 @@ class Fleet:
                 w.process.terminate()
                 w.process.join(2.0)
             w.conn.close()
+
+    def latest_states(self) -> list[tuple]:
+        """The workers' latest snapshots: (sysid, (e, n, u), rgb, armed, mode, crashed) per vehicle."""
+        return sorted(row for rows in self._latest.values() for row in rows)
 
     def realtime_factor(self) -> float:
         """Simulated seconds per wall second of the slowest worker so far."""

@@ -166,6 +166,9 @@ class Vehicle:
     def _enter_mode(self, mode: Mode) -> None:
         self.mode = mode
         self.holding = False
+        self.landed_for_s = 0.0
+        if self.phase == Phase.LANDING and mode != Mode.LAND:
+            self.phase = Phase.IN_AIR  # e.g. GUIDED or LOITER taken back during a landing
         self.setpoint_stream = False
         pos = self.est_pos_ned_m()
         self.ctrl.speed_xy_limit_m_s = self.cfg.max_speed_xy_m_s

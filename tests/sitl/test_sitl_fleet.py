@@ -219,3 +219,34 @@ def test_signing_key_file_on_the_command_line(run_sitl, tmp_path):
         plain.close()
         signed.close()
     assert run.stop() == 0
+
+
+def test_workers_never_outlive_a_killed_runner(run_sitl):
+    base = free_port(2)
+    run = run_sitl("--drones", "2", "--base-port", str(base), "--lockstep", "--speedup", "2")
+    pids = json.loads(run.wait_for(r"worker pids (\[[\d, ]+\])").group(1))
+    run.proc.kill()  # SIGKILL: no clean shutdown possible in the runner itself
+    run.proc.wait(10)
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and any(_alive(p) for p in pids):
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids)
+    assert _ports_free(base, 2)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_lockstep_fleet_stops_promptly_on_sigterm(run_sitl):
+    base = free_port(3)
+    run = run_sitl("--drones", "3", "--base-port", str(base), "--lockstep", "--speedup", "1")
+    run.wait_for("lock-step")
+    t0 = time.monotonic()
+    assert run.stop(signal.SIGTERM) == 0
+    assert time.monotonic() - t0 < 4.0
+    assert "stopped (signal 15)" in run.output()
