@@ -68,9 +68,25 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _dataset_key(dcfg: DatasetConfig) -> str:
+    """Cache key of a dataset: its config and the source of every module that shapes it."""
+    import hashlib
+
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(repr(dataclasses.asdict(dcfg) | {"words": sorted(dcfg.words)}).encode())
+    for name in ("icons.py", "names.py", "raster.py", "dataset.py", "icons/package-lock.json"):
+        h.update((here / name).read_bytes())
+    return f"seed{dcfg.seed}-{h.hexdigest()[:12]}"
+
+
+def dataset_path(cache: Path, dcfg: DatasetConfig) -> Path:
+    """Where :func:`run` caches the dataset built with ``dcfg``."""
+    return cache / f"dataset-{_dataset_key(dcfg)}.pkl"
+
+
 def run(args: argparse.Namespace, out: Path, log) -> dict:
     """Build the dataset, train, evaluate on the validation split and save; returns the sidecar metadata."""
-    from planner.training.dataset import build_dataset
+    from planner.training.dataset import SilhouetteDataset, build_dataset
     from planner.training.train import config_dict, save_checkpoint, train
 
     t0 = time.time()
@@ -80,15 +96,18 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
         words=frozenset(w.strip() for w in args.words.split(",") if w.strip()),
         workers=args.workers,
     )
-    ds = build_dataset(args.cache, dcfg)
+    ds_path = dataset_path(args.cache, dcfg)
+    if ds_path.is_file():
+        ds = SilhouetteDataset.load(ds_path)
+    else:
+        ds = build_dataset(args.cache, dcfg)
+        ds_path.parent.mkdir(parents=True, exist_ok=True)
+        ds.save(ds_path)
     if log:
-        log(f"dataset: {ds.stats} ({time.time() - t0:.0f} s)")
+        log(f"dataset {ds_path.name}: {ds.stats} ({time.time() - t0:.0f} s)")
     tcfg = TrainConfig(model_name=args.name, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                        seed=args.seed, threads=args.threads)
     scfg = SampleConfig()
-    ds_path = args.cache / f"dataset-seed{args.seed}.pkl"
-    ds_path.parent.mkdir(parents=True, exist_ok=True)
-    ds.save(ds_path)
     model, history = train(ds, args.config_dir, tcfg, scfg, log)
     meta = {
         "model": args.name,

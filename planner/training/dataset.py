@@ -26,6 +26,11 @@ from planner.training.raster import silhouette
 
 #: Tie-breaks of the emoji colour vote (e.g. red-apple vs green-apple), hand-written; see docs/scorer.md.
 COLOUR_HINTS: dict[str, str] = {"apple": "red", "leaf": "green", "pear": "green", "grape": "purple", "banana": "yellow"}
+#: Words whose silhouette may be a plain disc; any other word's disc is a badge (``allied-star``).
+ROUND_WORDS = frozenset(
+    "coin ball circle disc wheel clock plate button pizza cookie orange sun moon globe earth planet bubble "
+    "donut doughnut egg melon tomato record cd dvd target dot".split()
+)
 DUPLICATE_IOU = 0.96
 DUPLICATE_MASK_PX = 48
 FORMAT_VERSION = 1
@@ -99,6 +104,20 @@ def ring_mask(ring: np.ndarray, size_px: int = 32) -> np.ndarray:
     return np.asarray(img, dtype=bool)
 
 
+def is_disc(ring: np.ndarray) -> bool:
+    """True for a near-circular disc or a square/rounded-square tile (the outline of a badge, not of an object)."""
+    from shapely.geometry import Polygon
+
+    poly = Polygon(ring)
+    if not poly.is_valid or poly.area <= 0:
+        return False
+    solidity = poly.area / poly.convex_hull.area
+    lo, hi = ring.min(axis=0), ring.max(axis=0)
+    w, h = hi - lo
+    fill = poly.area / max(w * h, 1e-9)
+    return solidity > 0.97 and min(w, h) > 0.85 * max(w, h) and fill > 0.74
+
+
 def word_colour_votes(items: list[tuple[str, str, int]]) -> dict[str, int]:
     """The natural colour of each word from its colour icons ``(word, icon name, colour index)``.
 
@@ -166,6 +185,9 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
     train_sets = set(cfg.sets)
     vocab = {w for icon, w, _ in rows if icon.set in train_sets}
     rows = [(icon, singular(w, vocab), sil) for icon, w, sil in rows]
+    before = len(rows)
+    rows = [r for r in rows if r[1] in ROUND_WORDS or not is_disc(r[2].ring)]
+    stats["discs_removed"] = before - len(rows)
     counts = Counter(w for icon, w, _ in rows if icon.set in train_sets)
 
     # Near-duplicates (style variants, mdi vs material-symbols): keep the first of each group, per word.

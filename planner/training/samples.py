@@ -7,8 +7,9 @@ Each silhouette becomes a pool of binary masks drawn by the planner's own render
 * ``silhouette``: the clean outline polygon;
 * ``outline``: M robots evenly on the outline (:func:`planner.contour.resample_closed`, M = 30 most
   often), joined in order, as the planner's final contour;
-* ``outline-alpha``: the same robots' α-shape at a random α (coarser, more convex);
-* ``mixed``: some robots on the outline, the rest inside, α-shape at a random α;
+* ``outline-alpha``: the same robots' α-shape, at their limit α_f or a random α below it (down to
+  the convex hull, α = 0), as the planner's search draws its formations;
+* ``mixed``: some robots on the outline, the rest inside, α-shape as above;
 * ``zoom``: a close-up that fills most of the frame (teaches the object's colour).
 
 Masks are coloured only at batch time (``colourise``), so one pool serves every colour.
@@ -22,6 +23,7 @@ import numpy as np
 from matplotlib.path import Path as MplPath
 from PIL import Image, ImageDraw
 
+from planner.alpha import alpha_limit
 from planner.contour import resample_closed
 from planner.render import Canvas, render_formations
 
@@ -36,7 +38,8 @@ class SampleConfig:
     #: Variants per silhouette, by kind (same order as :data:`KINDS`).
     per_kind: tuple[int, ...] = (2, 4, 2, 3, 1)
     m_choices: tuple[int, ...] = (30, 30, 30, 20, 25, 40, 50)
-    alpha_range: tuple[float, float] = (0.4, 4.0)
+    #: Share of α-shapes drawn at the formation's limit α_f (the planner's F_α); the rest use α uniform in [0, α_f).
+    p_alpha_limit: float = 0.5
     scale_range: tuple[float, float] = (0.72, 1.0)
     rotate_deg: float = 12.0
     jitter: float = 0.006
@@ -111,7 +114,8 @@ def masks_for(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> 
                 kinds.append(KINDS.index(kind))
             else:
                 alpha_pts.append(pts)
-                alphas.append(float(rng.uniform(*cfg.alpha_range)))
+                a_f = alpha_limit(pts)
+                alphas.append(a_f if rng.random() < cfg.p_alpha_limit else float(rng.uniform(0.0, a_f)))
                 kinds.append(KINDS.index(kind))
                 masks.append(np.zeros((s, s), dtype=bool))  # filled below, in one batch per M
     pending = [i for i, k in enumerate(kinds) if KINDS[k] in ("outline-alpha", "mixed")]

@@ -45,7 +45,7 @@ class TrainConfig:
     """Training schedule (seeded: the same config and data give the same weights on the same machine)."""
 
     model_name: str = "clipswarm-contour-rn64"
-    steps: int = 2400
+    steps: int = 1500
     batch_size: int = 256
     lr: float = 1.5e-3
     weight_decay: float = 0.1
@@ -177,9 +177,9 @@ def train(
             model.logit_scale.clamp_(0, math.log(100))
         if step % 50 == 0 or step == cfg.steps - 1:
             rate = (step + 1) * cfg.batch_size / (time.time() - t_train)
-            history.append({"step": step, "loss": float(loss), "lr": lr, "img_per_s": rate})
+            history.append({"step": step, "loss": loss.item(), "lr": lr, "img_per_s": rate})
             if log:
-                log(f"step {step}/{cfg.steps} loss {float(loss):.3f} lr {lr:.2e} {rate:.0f} img/s")
+                log(f"step {step}/{cfg.steps} loss {loss.item():.3f} lr {lr:.2e} {rate:.0f} img/s")
     model.eval()
     return model, history
 
