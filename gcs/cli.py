@@ -22,6 +22,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    "default: SHOW.flight.json beside the show")
     p.add_argument("--rerun", type=Path, help="write planned vs flown trajectories to this .rrd file")
     p.add_argument("--quiet", action="store_true", help="no progress line, events only")
+    p.add_argument("--set-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="PARAM_SET on every vehicle before the pre-flight (ArduPilot units), e.g. WPNAV_SPEED_DN=250; "
+                   "repeatable")
     add_options(p, FlightConfig, skip=("speedup", "clock"))
     add_options(p, PreflightConfig)
     add_options(p, LinkConfig)
@@ -78,11 +81,12 @@ def _run(args: argparse.Namespace, addresses: list, key: bytes | None, speedup: 
         outcome = fly_show(
             args.show_obj, addresses, key, flight_cfg, pre_cfg, link_cfg, Outputs(report, args.rerun),
             on_flight=lambda f: holder.__setitem__("flight", f),
-            on_preflight=lambda pre: _say(pre.table()) if not args.quiet else None,
+            on_preflight=lambda pre: _say("\n".join(([pre.table()] if not args.quiet else [])
+                                                    + [f"warning: {w}" for w in pre.warnings])),
             on_progress=_progress(args.quiet),
             on_event=lambda e: _say(f"\n[t {e.t_s:7.1f} s] sysid {e.sysid}: {e.kind}: {e.text}"
                                     if sys.stderr.isatty() else f"[t {e.t_s:7.1f} s] sysid {e.sysid}: {e.kind}: {e.text}"),
-            on_tick=on_tick, extra=extra,
+            on_tick=on_tick, extra=extra, params=args.params,
             origin_lat_lon_deg=getattr(args, "origin_ll", None))
     except PreflightFailed as exc:
         _say(exc.report.table())  # type: ignore[attr-defined]
@@ -115,6 +119,15 @@ def _load(args: argparse.Namespace, prog: str) -> bytes | None:
     from shows.errors import ShowFileError
     from shows.io import read_show
 
+    args.params = []
+    for item in args.set_param:
+        name, eq, value = item.partition("=")
+        try:
+            if not eq or not name.strip() or len(name.strip()) > 16:
+                raise ValueError
+            args.params.append((name.strip(), float(value)))
+        except ValueError:
+            raise ConfigError(f"--set-param must be NAME=VALUE (name up to 16 characters), got {item!r}") from None
     try:
         args.show_obj = read_show(args.show)
     except (ShowFileError, OSError) as exc:

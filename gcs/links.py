@@ -118,6 +118,8 @@ class VehicleState:
     statustexts: deque = field(default_factory=lambda: deque(maxlen=20))
     #: frames dropped: other system id, bad signature, bad CRC
     dropped: int = 0
+    #: parameters the vehicle reported (PARAM_VALUE), by name
+    params: dict[str, float] = field(default_factory=dict)
 
     @property
     def mode_name(self) -> str:
@@ -244,6 +246,9 @@ class Link:
         elif kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("ascii", "replace")
             st.statustexts.append((now, int(msg.severity), text.rstrip("\x00")))
+        elif kind == "PARAM_VALUE":
+            name = msg.param_id if isinstance(msg.param_id, str) else bytes(msg.param_id).decode("ascii", "replace")
+            st.params[name.split("\x00", 1)[0]] = float(msg.param_value)
         elif kind == "COMMAND_ACK" and self.on_ack is not None:
             self.on_ack(self, msg)
 
@@ -256,6 +261,15 @@ class Link:
         """COMMAND_LONG to the vehicle's autopilot (7 params)."""
         p = tuple(params) + (0.0,) * (7 - len(params))
         self.mav.command_long_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p)
+
+    def param_set(self, name: str, value: float) -> None:
+        """PARAM_SET (REAL32); the vehicle answers with PARAM_VALUE."""
+        self.mav.param_set_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), float(value),
+                                mavlink.MAV_PARAM_TYPE_REAL32)
+
+    def param_read(self, name: str) -> None:
+        """PARAM_REQUEST_READ by name."""
+        self.mav.param_request_read_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), -1)
 
     def setpoint(self, boot_ms: int, pos_ned_m: Iterable[float], vel_ned_m_s: Iterable[float]) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: position + velocity feed-forward, local NED."""
@@ -447,6 +461,30 @@ class Fleet:
         while len(results) < len(requests):
             self.poll(0.02)
         return results
+
+    def set_param(self, name: str, value: float) -> list[int]:
+        """PARAM_SET on every vehicle until its PARAM_VALUE echoes ``value``; returns the sysids that did not."""
+        def done(link: Link) -> bool:
+            got = link.state.params.get(name)
+            return got is not None and abs(got - value) <= 1e-3 * max(1.0, abs(value))
+
+        for _ in range(self.cfg.retries + 1):
+            todo = [link for link in self.links if not done(link)]
+            for link in todo:
+                link.param_set(name, value)
+            if self.wait(lambda: all(done(lk) for lk in self.links), self.cfg.ack_timeout_s):
+                return []
+        return [link.sysid for link in self.links if not done(link)]
+
+    def read_param(self, name: str) -> dict[int, float]:
+        """PARAM_REQUEST_READ on every vehicle; the values that came back within the retries, by sysid."""
+        for _ in range(self.cfg.retries + 1):
+            todo = [link for link in self.links if name not in link.state.params]
+            for link in todo:
+                link.param_read(name)
+            if self.wait(lambda: all(name in lk.state.params for lk in self.links), self.cfg.ack_timeout_s):
+                break
+        return {link.sysid: link.state.params[name] for link in self.links if name in link.state.params}
 
     def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         """Poll until ``predicate()`` holds or ``timeout_s`` passes; returns the predicate."""

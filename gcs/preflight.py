@@ -46,6 +46,8 @@ class PreflightReport:
     vehicles: list[VehicleCheck]
     frame: FrameMap | None
     origin: str
+    #: things an operator should know that do not refuse the flight
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -72,7 +74,8 @@ class PreflightReport:
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
-        return {"ok": self.ok, "origin": self.origin, "vehicles": [dict(vars(v)) for v in self.vehicles]}
+        return {"ok": self.ok, "origin": self.origin, "warnings": self.warnings,
+                "vehicles": [dict(vars(v)) for v in self.vehicles]}
 
 
 def _ready(fleet: Fleet) -> bool:
@@ -136,4 +139,21 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.home_error_m = float(np.hypot(*(here[:2] - homes_show[i, :2])))
             if c.home_error_m > cfg.home_tolerance_m:
                 c.problems.append(f"{c.home_error_m:.1f} m from its show home (> {cfg.home_tolerance_m:g} m)")
-    return PreflightReport(checks, frame, origin)
+    return PreflightReport(checks, frame, origin, _speed_warnings(fleet, show))
+
+
+def _speed_warnings(fleet: Fleet, show: Show) -> list[str]:
+    """Compare the show's vertical speeds with the vehicles' WPNAV_SPEED_UP/DN (cm/s), where they answer."""
+    t = np.arange(0.0, show.duration_s, 0.1)
+    if len(t) < 2:
+        return []
+    _, vel, _ = show.sample_positions(t)
+    need = {"WPNAV_SPEED_UP": float(vel[:, :, 2].max()), "WPNAV_SPEED_DN": float(-vel[:, :, 2].min())}
+    out = []
+    for name, speed in need.items():
+        got = fleet.read_param(name)
+        slow = sorted(s for s, v in got.items() if v / 100.0 < speed - 0.05)
+        if slow:
+            out.append(f"{name} {got[slow[0]] / 100:.2f} m/s on {len(slow)} vehicle(s) (sysid {slow[0]}...) is "
+                       f"below the show's {speed:.2f} m/s: they will lag (set it with --set-param {name}=...)")
+    return out

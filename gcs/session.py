@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.errors import PreflightFailed
+from gcs.errors import GcsError, PreflightFailed
 from gcs.flight import Event, Flight, FlightConfig
 from gcs.links import Fleet, LinkConfig
 from gcs.preflight import PreflightConfig, PreflightReport, run_preflight
@@ -43,9 +43,16 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
              on_progress: Callable[[dict], None] | None = None,
              on_event: Callable[[Event], None] | None = None,
              on_tick: Callable[[float], None] | None = None,
-             extra: dict | None = None) -> Outcome:
-    """Connect, check, fly, report. Raises PreflightFailed (report attached) when refused."""
+             extra: dict | None = None, params: list[tuple[str, float]] | None = None) -> Outcome:
+    """Connect, set ``params`` (PARAM_SET, checked), check, fly, report.
+
+    Raises PreflightFailed (report attached) when refused, GcsError when a parameter cannot be set.
+    """
     with Fleet(addresses, signing_key, link_cfg) as fleet:
+        for name, value in params or []:
+            failed = fleet.set_param(name, value)
+            if failed:
+                raise GcsError(f"PARAM_SET {name}={value:g} not confirmed by sysid {', '.join(map(str, failed[:10]))}")
         pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg)
         if on_preflight is not None:
             on_preflight(pre)
@@ -64,7 +71,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
             if on_flight is not None:
                 on_flight(None)  # type: ignore[arg-type]
     report = build_report(show, record, flight_cfg.speedup,
-                          {"preflight": {"origin": pre.origin, "ok": pre.ok}, **(extra or {})})
+                          {"preflight": {"origin": pre.origin, "ok": pre.ok, "warnings": pre.warnings},
+                           "params_set": dict(params or []), **(extra or {})})
     if outputs.report_json is not None:
         write_report(report, outputs.report_json)
         write_png(show, record, report, png_path(outputs.report_json))

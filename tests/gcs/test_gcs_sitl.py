@@ -222,3 +222,16 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports) -> None:  #
     # true distance (JSBSim state), never inside ORCA's protected spheres (2 x 1 m)
     assert state["min_true_m"] > 2.0, state
     assert all(not a for a, _, _ in final.values())
+
+
+def test_preflight_warns_of_slow_descent_and_param_set_fixes_it(free_ports) -> None:  # noqa: ANN001
+    show = line_show(2)  # descends at up to 1.8 m/s; ArduPilot's WPNAV_SPEED_DN default is 1.5 m/s
+    base = free_ports(2)
+    with SitlThread(_homes(show), base, SPEEDUP) as sim, \
+            Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
+        pre = run_preflight(fleet, show)
+        assert pre.ok and len(pre.warnings) == 1 and pre.warnings[0].startswith("WPNAV_SPEED_DN 1.50 m/s on 2")
+        assert fleet.set_param("WPNAV_SPEED_DN", 250.0) == []
+        assert sim.call(lambda w: [v.cfg.max_speed_down_m_s for v in w.vehicles.values()]) == [2.5, 2.5]
+        assert run_preflight(fleet, show).warnings == []
+        assert fleet.set_param("NO_SUCH_PARAM", 1.0) == [1, 2]
