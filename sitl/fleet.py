@@ -241,8 +241,11 @@ class Fleet:
             w.sim_time_s, w.wall_s = t, wall
             self._latest[w.wid] = snap
             self._note_failed(failed)
-            if self.on_state is not None:
-                self.on_state(t, [row for rows in self._latest.values() for row in rows])
+            # one record per report period: when the first live worker reports, with every worker's
+            # latest rows (workers may be up to one period apart unless they run in lock step)
+            first = min((x.wid for x in self.workers if not x.done and not x.dead), default=w.wid)
+            if self.on_state is not None and w.wid == first:
+                self.on_state(t, self.latest_states())
         elif kind == "notice":
             _, _, t, sysid, severity, text = msg
             who = f"vehicle sysid {sysid}" if sysid else f"worker {w.wid}"

@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.geo import latlon_to_ne
-from tests.sitl.conftest import airborne, fly
+from tests.sitl.conftest import Gcs, airborne, fly
 
 
 def test_silent_until_spoken_to(world_factory, make_gcs):
@@ -196,3 +196,26 @@ def test_pymavlink_udpout_contract(one):
         assert conn.mavlink20()
     finally:
         conn.close()
+
+
+def test_one_gcs_socket_talks_to_many_vehicles(world_factory):
+    """The GCS may use a single socket for the whole fleet: each vehicle answers the address it heard."""
+    world, base = world_factory(3)
+    gcs = Gcs(base)
+    try:
+        for i in range(3):
+            gcs.addr = ("127.0.0.1", base + i)
+            gcs.mav.file.addr = gcs.addr
+            gcs.hello()
+            gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 5, target=i + 1)
+        fly(world, gcs, 1.2)
+        assert {m.get_srcSystem() for m in gcs.of_type("HEARTBEAT")} == {1, 2, 3}
+        assert {m.get_srcSystem() for m in gcs.of_type("COMMAND_ACK")} == {1, 2, 3}
+        assert all(v.mode == 5 for v in world.vehicles.values())
+        # a command addressed to sysid 2 but sent to vehicle 1's port is not vehicle 1's business
+        gcs.addr = gcs.mav.file.addr = ("127.0.0.1", base)
+        gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4, target=2)
+        fly(world, gcs, 0.2)
+        assert world.vehicles[1].mode == 5 and world.endpoints[1].counters.ignored >= 1
+    finally:
+        gcs.close()
