@@ -70,7 +70,8 @@ def led_timing(show: Show, rec: FlightRecord) -> dict:
 
     Every keyframe whose colour differs from the previous one counts: a hard switch must show its
     colour at its time, a fade must have arrived there. The delay is that of the first LED_CONTROL
-    carrying exactly that colour, from one tick before the keyframe on (a fade may round to it early).
+    carrying exactly that colour, searched from one tick before a switch, or from halfway through a
+    fade (a slow fade rounds to its final colour early: arriving early counts as on time).
     """
     sent: dict[int, list[tuple[float, tuple[int, int, int]]]] = {}
     for t, i, r, g, b in rec.led_sent:
@@ -86,9 +87,10 @@ def led_timing(show: Show, rec: FlightRecord) -> dict:
             if np.array_equal(lp.rgb[k], lp.rgb[k - 1]) or not t_first <= tk <= t_end - 1.0:
                 continue
             want = tuple(int(c) for c in lp.rgb[k])
-            hit = [t for t, c in mine if t >= tk - tick - 1e-9 and c == want]
+            start = 0.5 * (tk + float(lp.t_s[k - 1])) if lp.fade[k] else tk - tick - 1e-9
+            hit = [t for t, c in mine if t >= start and c == want]
             if hit:
-                delays.append(hit[0] - tk)
+                delays.append(max(0.0, hit[0] - tk))
             else:
                 missed += 1
     arr = np.abs(np.asarray(delays))
