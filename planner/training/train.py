@@ -36,6 +36,12 @@ COLOUR_TEMPLATES: tuple[str, ...] = (
 )
 BARE_TEMPLATES: tuple[str, ...] = ("{w}", "{w}", "A {w} shape", "a {w}", "a {w} silhouette", "the shape of a {w}")
 SOLID_TEMPLATES: tuple[str, ...] = ("{c}", "the colour {c}", "a {c} image", "{c} colour")
+#: Captions of random formations (the planner's F_rnd and its broken shapes): hard negatives, so the
+#: search cannot win with a blob no word describes. Each is used at most once per batch.
+JUNK_CAPTIONS: tuple[str, ...] = (
+    "a random shape", "an abstract shape", "a blob", "a shapeless blob", "random points", "a polygon",
+    "an irregular shape", "a random polygon", "a scribble", "an abstract blob", "broken pieces", "a random blob",
+)
 PALETTE = np.asarray([COLOURS[c] for c in COLOUR_NAMES], dtype=np.uint8)
 ZOOM = KINDS.index("zoom")
 
@@ -55,6 +61,7 @@ class TrainConfig:
     p_colour_caption: float = 0.5
     p_alt_word: float = 0.25
     solids_per_batch: int = 4
+    junk_per_batch: int = 8
 
 
 @dataclass
@@ -87,7 +94,7 @@ def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, se
 def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.ndarray], words: list[str],
                    icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator):
     """One class-unique batch: images (B, S, S, 3) uint8 and captions."""
-    n_words = cfg.batch_size - cfg.solids_per_batch
+    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch
     chosen = rng.choice(len(words), size=min(n_words, len(words)), replace=False)
     rows, fills, captions = [], [], []
     for wi in chosen:
@@ -114,7 +121,23 @@ def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.
     solid = rng.choice(len(COLOUR_NAMES), size=cfg.solids_per_batch, replace=False)
     solid_imgs = np.broadcast_to(PALETTE[solid][:, None, None, :], (len(solid), pool.size_px, pool.size_px, 3))
     captions += [str(rng.choice(SOLID_TEMPLATES)).format(c=COLOUR_NAMES[c]) for c in solid]
-    return np.concatenate([images, solid_imgs]), captions
+    junk = junk_images(cfg.junk_per_batch, pool.size_px, rng)
+    captions += [str(c) for c in rng.choice(JUNK_CAPTIONS, size=cfg.junk_per_batch, replace=False)]
+    return np.concatenate([images, solid_imgs, junk]), captions
+
+
+def junk_images(n: int, size_px: int, rng: np.random.Generator, m: int = 30) -> np.ndarray:
+    """``n`` random formations as the planner draws them: convex hull (α = 0), at α_f, or past α_f (split)."""
+    from planner.alpha import alpha_limit
+    from planner.render import render_formations
+
+    pts = rng.uniform(0.0, 1.0, size=(n, m, 2))
+    alphas = np.empty(n)
+    for k in range(n):
+        a_f = alpha_limit(pts[k])
+        u = rng.random()
+        alphas[k] = 0.0 if u < 0.3 else a_f if u < 0.7 else a_f * rng.uniform(1.2, 3.0)
+    return render_formations(pts, alphas, PALETTE[rng.integers(len(PALETTE), size=n)], size_px)
 
 
 def train(
