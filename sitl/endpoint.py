@@ -57,22 +57,43 @@ class Counters:
     by_type: dict[str, int] = field(default_factory=dict)
 
 
+#: frames are packed into datagrams of at most this many bytes (as ArduPilot does on UDP)
+DATAGRAM_BYTES = 1200
+
+
 class _Out:
-    """File-like sink for pymavlink: sends each packed frame to every live peer."""
+    """File-like sink for pymavlink: collects packed frames; ``flush`` sends them to every live peer.
+
+    Several MAVLink frames share one datagram, as ArduPilot's UDP links do; every MAVLink parser
+    (pymavlink's mavutil, MAVSDK, QGroundControl) reads them as a stream.
+    """
 
     def __init__(self, ep: Endpoint) -> None:
         self.ep = ep
+        self.pending: list[bytes] = []
+        self.size = 0
 
     def write(self, buf: bytes) -> None:
+        if self.size + len(buf) > DATAGRAM_BYTES:
+            self.flush()
+        self.pending.append(bytes(buf))
+        self.size += len(buf)
+        self.ep.counters.sent += 1
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
         ep = self.ep
+        data = b"".join(self.pending)
+        self.pending.clear()
+        self.size = 0
         if ep.link_down:
             return
         for peer in ep.peers:
             try:
-                ep.sock.sendto(buf, peer)
+                ep.sock.sendto(data, peer)
             except OSError:
                 ep.counters.send_errors += 1  # a peer that went away must not take the vehicle down
-        ep.counters.sent += 1
 
 
 class Endpoint:
@@ -89,7 +110,8 @@ class Endpoint:
         self._peer_seen: dict[tuple[str, int], float] = {}
         self.link_down = False
         self.counters = Counters()
-        self.mav = mavlink.MAVLink(_Out(self), srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.out = _Out(self)
+        self.mav = mavlink.MAVLink(self.out, srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         self.mav.robust_parsing = True
         if signing_key is not None:
             s = self.mav.signing
@@ -142,6 +164,7 @@ class Endpoint:
                 self.counters.link_dropped += 1
                 continue
             self._datagram(data, addr)
+            self.out.flush()
 
     def _datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         mav, c = self.mav, self.counters
@@ -206,9 +229,11 @@ class Endpoint:
             v.events.pending.clear()
         t = v.time_s
         if t < self._next_any:
+            self.out.flush()
             return
         if not self.peers:
             self._next_any = t + 0.1
+            self.out.flush()
             return
         nxt = math.inf
         for msg_id, interval in self.intervals.items():
@@ -221,6 +246,7 @@ class Endpoint:
                 self._due[msg_id] = due
             nxt = min(nxt, due)
         self._next_any = nxt
+        self.out.flush()
 
     def send_message(self, msg_id: int) -> bool:
         """Send one message by id now; False if this endpoint cannot produce it."""
