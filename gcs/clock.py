@@ -71,12 +71,12 @@ class ShowClock:
 
     def now(self) -> float:
         """Show seconds (never goes back)."""
-        t = None
         if self._veh0 is not None:
             v = self.vehicle_time_s()
-            if v is not None:
-                t = self._t0 + (v - self._veh0)
-        if t is None:
+            # no vehicle heard for a second: the simulation stalls (or every link is down), and so
+            # does the show; never fall back to the wall clock, which would jump ahead
+            t = self._last if v is None else self._t0 + (v - self._veh0)
+        else:
             t = self._t0 + self.speedup * (self._mono() - self._wall0)
         self._last = max(self._last, t)
         return self._last

@@ -174,3 +174,32 @@ def test_options_show_dataclass_defaults() -> None:
 
 def test_event_record_is_plain_data() -> None:
     assert vars(Event(1.0, 2, "drift", "x")) == {"t_s": 1.0, "sysid": 2, "kind": "drift", "text": "x"}
+
+
+def test_vehicle_clock_follows_the_fleet_and_freezes_when_it_stalls() -> None:
+    """The show clock on the vehicles' clock: it advances with their time_boot_ms, never with the wall
+    clock, and stands still when nobody is heard (a stalled simulation)."""
+    from gcs.clock import ShowClock
+    from gcs.links import Fleet
+
+    wall = [100.0]
+    with Fleet([("127.0.0.1", 9), ("127.0.0.1", 9)]) as fleet:
+        for k, link in enumerate(fleet.links):
+            link.state.boot_time_s, link.state.pos_wall_s = 50.0 + 3.0 * k, 100.0
+        clock = ShowClock(fleet, speedup=4.0, source="vehicle", monotonic=lambda: wall[0])
+        clock.start(-1.0)
+        assert clock.now() == pytest.approx(-1.0)
+        wall[0] = 100.5  # half a wall second, the fleet reports 1 s more (it runs at 2x, not 4x)
+        for link in fleet.links:
+            link.state.boot_time_s += 1.0
+            link.state.pos_wall_s = 100.5
+        assert clock.now() == pytest.approx(0.0)
+        assert np.allclose(clock.ages_s(), 0.0)
+        fleet.links[1].state.boot_time_s += 0.0  # vehicle 2 stops reporting
+        wall[0] = 100.6
+        fleet.links[0].state.boot_time_s += 2.0
+        fleet.links[0].state.pos_wall_s = 100.6
+        assert clock.ages_s()[1] > 0.9  # its age grows in fleet time
+        wall[0] = 130.0  # nobody heard for 29 s of wall time: the show does not jump ahead
+        t = clock.now()
+        assert t < 3.0
