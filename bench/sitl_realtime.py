@@ -36,6 +36,15 @@ class _To:
         self.sock.sendto(b, self.addr)
 
 
+def _count_frames(data: bytes) -> int:
+    """MAVLink 2 frames in one datagram (the vehicles pack several per datagram)."""
+    i = n = 0
+    while i + 3 <= len(data) and data[i] == 0xFD:
+        i += 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        n += 1
+    return n
+
+
 def _free_base(n: int) -> int:
     base = 30000 + (os.getpid() % 200) * 50
     while True:
@@ -67,7 +76,7 @@ def run_once(n: int, hz: float, sim_s: float, workers: int) -> dict:
     sock.settimeout(0.2)
     out = _To(sock)
     gcs = mavlink.MAVLink(out, 255, 190)
-    got = {"datagrams": 0, "bytes": 0}
+    got = {"datagrams": 0, "bytes": 0, "frames": 0}
     stop = threading.Event()
 
     def receive() -> None:
@@ -80,6 +89,7 @@ def run_once(n: int, hz: float, sim_s: float, workers: int) -> dict:
                 return
             got["datagrams"] += 1
             got["bytes"] += len(data)
+            got["frames"] += _count_frames(data)
 
     rx = threading.Thread(target=receive, daemon=True)
     t_start = time.monotonic()
@@ -101,7 +111,8 @@ def run_once(n: int, hz: float, sim_s: float, workers: int) -> dict:
     rows = fleet.latest_states()
     airborne = sum(1 for r in rows if r[3] and r[1][2] > 4.0)
     return {"airborne": airborne, "n": n, "hz": hz, "rtf": fleet.realtime_factor(), "sim_s": min(w.sim_time_s for w in fleet.workers),
-            "wall_s": wall, "msgs_per_sim_s": got["datagrams"] / max(sim_s, 1e-9),
+            "wall_s": wall, "msgs_per_sim_s": got["frames"] / max(sim_s, 1e-9),
+            "datagrams_per_sim_s": got["datagrams"] / max(sim_s, 1e-9),
             "startup_s": time.monotonic() - t_start - wall, "failed": len(fleet.failed)}
 
 
@@ -116,12 +127,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"cpu cores: {os.cpu_count()}, workers: {args.workers}, load average before: "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'vehicles':>8} {'telem Hz':>8} {'RTF':>6} {'sim s':>6} {'wall s':>7} {'GCS msgs/sim s':>15} "
-          f"{'per vehicle':>11} {'airborne':>8} {'failed':>6}")
+          f"{'per vehicle':>11} {'datagrams/sim s':>15} {'airborne':>8} {'failed':>6}")
     for n in args.sizes:
         for hz in args.rates:
             r = run_once(n, hz, args.sim_s, args.workers)
             print(f"{r['n']:>8} {r['hz']:>8.0f} {r['rtf']:>6.2f} {r['sim_s']:>6.1f} {r['wall_s']:>7.1f} "
-                  f"{r['msgs_per_sim_s']:>15.0f} {r['msgs_per_sim_s'] / n:>11.1f} {r['airborne']:>8} {r['failed']:>6}",
+                  f"{r['msgs_per_sim_s']:>15.0f} {r['msgs_per_sim_s'] / n:>11.1f} {r['datagrams_per_sim_s']:>15.0f} "
+                  f"{r['airborne']:>8} {r['failed']:>6}",
                   flush=True)
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0

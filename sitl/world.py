@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import selectors
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from sitl.config import Origin, SimConfig, VehicleConfig
@@ -121,14 +122,14 @@ class World:
         for _ in range(n):
             self.step()
 
-    def run_until(self, predicate: object, timeout_s: float) -> bool:
+    def run_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         """Step until ``predicate()`` is true or ``timeout_s`` of simulated time passed; returns the predicate."""
         end = self.time_s + timeout_s
         while self.time_s < end:
-            if predicate():  # type: ignore[operator]
+            if predicate():
                 return True
             self.step()
-        return bool(predicate())  # type: ignore[operator]
+        return bool(predicate())
 
     def _fail(self, sysid: int, exc: BaseException) -> None:
         where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None

@@ -123,3 +123,29 @@ def test_setpoint_while_landed_is_not_a_takeoff(one):
     assert v.armed and v.dyn.state.agl_m < 0.15  # as ArduPilot: GUIDED needs NAV_TAKEOFF first
     fly(world, gcs, 10.0)
     assert not v.armed  # auto-disarm (DISARM_DELAY) after idling on the ground
+
+
+def test_lockstep_world_is_deterministic(world_factory, make_gcs):
+    """Same commands, same steps -> bit-identical flights (wind and Dryden turbulence included)."""
+    import dataclasses
+
+    from sitl.config import VehicleConfig
+
+    cfg = dataclasses.replace(VehicleConfig(), wind_speed_m_s=5.0, wind_dir_deg=200.0, turbulence_severity=3)
+    tracks = []
+    for _ in range(2):
+        world, port = world_factory(1, vehicle_cfg=cfg)
+        gcs = make_gcs(port)
+        airborne(world, gcs, alt_m=4.0)
+        track = []
+
+        def send(gcs=gcs, track=track, world=world):
+            gcs.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_VEL,
+                                                       2.0, 1.0, -4.0, 0.5, 0.0, 0.0, 0, 0, 0, 0, 0)
+            track.append(world.vehicles[1].true_pos_ned_m())
+
+        fly(world, gcs, 3.0, each=send)
+        tracks.append(track)
+        world.close()
+    assert tracks[0] == tracks[1]
+    assert tracks[0][0] != tracks[0][-1]  # it did move

@@ -86,3 +86,27 @@ def test_sqrt_controller_and_wrap():
     assert far == pytest.approx((2 * 5.0 * (50.0 - 2.5)) ** 0.5)  # braking at 5 m/s^2 from 50 m
     assert sqrt_controller(-50.0, 1.0, 5.0) == pytest.approx(-far)
     assert wrap_pi(3 * 3.141592653589793) == pytest.approx(-3.141592653589793)
+
+
+def test_rerun_recorder_logs_and_a_failure_warns_once(tmp_path):
+    import warnings
+
+    import rerun as rr
+
+    from sitl.recorder import RerunRecorder
+
+    path = tmp_path / "r.rrd"
+    rec = RerunRecorder(path)
+    rec.log(0.1, [(2, (3.0, 0.0, 5.0), (0, 0, 255), True, 4, False), (1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False)])
+    with pytest.warns(RuntimeWarning, match="Rerun logging failed"):
+        rec.log(0.2, [(1, ("not", "a", "number"), (0, 0, 0), True, 4, False)])
+    assert rec.failed
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec.log(0.3, [(1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False)])  # silent: recording stopped
+    rec.close()
+    chunks = list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
+    drones = [c for c in chunks if c.entity_path == "/sitl/drones"][0].to_record_batch()
+    pos = drones.column("Points3D:positions").to_pylist()[0]
+    assert [list(p) for p in pos] == [[0.0, 0.0, 1.0], [3.0, 0.0, 5.0]]  # sorted by sysid
+    assert drones.column("Points3D:colors").to_pylist()[0] == [0x5A5A5AFF, 0x0000FFFF]  # unlit -> grey
