@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from planner.colours import COLOURS  # noqa: E402
 from planner.contour import resample_closed  # noqa: E402
-from planner.render import render_formation, render_formations  # noqa: E402
+from planner.render import Canvas, render_formations, render_polygon  # noqa: E402
 from planner.scorers import create_scorer  # noqa: E402
 from planner.search import PREDEFINED_SHAPES, SearchConfig  # noqa: E402
 from planner.shape import search_shape_outcome  # noqa: E402
@@ -63,7 +63,7 @@ def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]
 def baseline_score(scorer, prompt: str, rgb, m: int) -> float:
     """Best similarity among the 5 clean predefined shapes (the paper's warm start alone)."""
     pts = np.stack([resample_closed(o, m, start=0) for o in PREDEFINED_SHAPES.values()])
-    return float(scorer.similarity(prompt, render_formations(pts, np.zeros(len(pts)), rgb, scorer.image_size)).max())
+    return float(scorer.similarity(prompt, render_formations(pts, np.zeros(len(pts)), rgb, scorer.image_size, one_polygon=True)).max())
 
 
 def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> None:
@@ -79,9 +79,7 @@ def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> N
         ax.axis("off")
     for ax, row in zip(axes.ravel(), rows, strict=False):
         pts = np.array(row["points"])
-        ax.imshow(render_formation(pts, 0.0, tuple(row["colour_rgb"]), px), alpha=0.55)
-        from planner.render import Canvas
-
+        ax.imshow(render_polygon(pts, tuple(row["colour_rgb"]), px), alpha=0.55)
         p = Canvas(px).to_pixels(pts)
         ax.scatter(p[:, 0], p[:, 1], s=3, c="k")
         ax.set_title(row["word"], fontsize=7)

@@ -129,8 +129,11 @@ def alpha_limit(points: np.ndarray) -> float:
     points span no area.
     """
     tri = triangulate(points)
-    if tri is None:
-        return 0.0
+    return 0.0 if tri is None else _alpha_limit(tri)
+
+
+def _alpha_limit(tri: Triangulation) -> float:
+    """α_f of a triangulated formation (see :func:`alpha_limit`)."""
     n_tri, n_pts = len(tri.simplices), len(tri.points)
     order = np.argsort(-tri.radii, kind="stable")
     rank = np.empty(n_tri, dtype=np.int64)
@@ -177,21 +180,34 @@ def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray
     return outers, holes
 
 
-def contour_ring(points: np.ndarray, alpha: float) -> np.ndarray | None:
-    """The contour used for post-processing: the outline (K, 2), CCW, of the α-shape at ``alpha``.
+def _contour_loop(tri: Triangulation, alpha: float) -> tuple[np.ndarray, float]:
+    """Boundary loop and α actually used: ``alpha`` when its shape is one simple polygon holding
+    every point, else α_f."""
+    loop = _simple_polygon(tri, kept_triangles(tri, alpha))
+    if loop is not None:
+        return loop, alpha
+    a_f = _alpha_limit(tri)
+    loop = _simple_polygon(tri, kept_triangles(tri, a_f))
+    if loop is None:  # cannot happen: α_f is at most the convex hull's α, always simple
+        return boundary_loops(tri.simplices)[0], 0.0
+    return loop, a_f
 
-    When ``alpha`` is past α_f (the shape splits or loses robots), the shape at α_f is used, so the
-    contour always holds every robot. ``None`` when the points span no area.
+
+def contour_ring(points: np.ndarray, alpha: float) -> np.ndarray | None:
+    """The contour the drones fly: the outline (K, 2), CCW, of the α-shape at ``alpha``.
+
+    When ``alpha`` splits the shape, opens holes or loses robots (past α_f), the shape at α_f is
+    used, so the contour is always one simple polygon holding every robot. ``None`` when the
+    points span no area.
     """
     tri = triangulate(points)
-    if tri is None:
-        return None
-    loop = _simple_polygon(tri, kept_triangles(tri, alpha))
-    if loop is None:
-        loop = _simple_polygon(tri, kept_triangles(tri, alpha_limit(points)))
-    if loop is None:  # cannot happen: α = 0 is the convex hull, always simple
-        loop = boundary_loops(tri.simplices)[0]
-    return tri.points[loop]
+    return None if tri is None else tri.points[_contour_loop(tri, alpha)[0]]
+
+
+def effective_alpha(points: np.ndarray, alpha: float) -> float:
+    """The α that :func:`contour_ring` uses for ``points`` at ``alpha`` (``alpha`` itself, or α_f)."""
+    tri = triangulate(points)
+    return 0.0 if tri is None else _contour_loop(tri, alpha)[1]
 
 
 def alpha_shape(points: np.ndarray, alpha: float):  # -> shapely geometry

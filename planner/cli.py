@@ -68,7 +68,7 @@ def _run_shape(args: argparse.Namespace) -> int:
         bar.update(1)
         bar.set_postfix(best=f"{record.best:.4f}", mean=f"{record.mean:.4f}")
         if recorder is not None:
-            image = render_formation(record.best_points, record.best_alpha, COLOURS[colour], scorer.image_size)
+            image = render_formation(record.best_points, record.best_alpha, COLOURS[colour], scorer.image_size, one_polygon=True)
             recorder.log_iteration(word, record.iteration, image, record.best, record.mean)
 
     try:

@@ -27,7 +27,7 @@ def pool_mosaic(outcome: SearchOutcome, rgb: tuple[int, int, int], tiles: int = 
     randoms = np.linspace(k, n - 1, min(n - k, tiles * tiles - len(shapes))).astype(int) if n > k else np.zeros(0, int)
     idx = np.concatenate([shapes, randoms])
     tile = FIG_PX // tiles
-    imgs = render_formations(outcome.init_points[idx], outcome.init_alphas[idx], rgb, tile)
+    imgs = render_formations(outcome.init_points[idx], outcome.init_alphas[idx], rgb, tile, one_polygon=True)
     mosaic = np.full((tile * tiles, tile * tiles, 3), 255, dtype=np.uint8)
     for k, img in enumerate(imgs):
         r, c = divmod(k, tiles)
@@ -48,7 +48,7 @@ def shape_row_png(result: ShapeResult, outcome: SearchOutcome) -> bytes:
     axes[0].set_title("initialisation pool", fontsize=9)
     for ax, it in zip(axes[1:], its, strict=False):
         rec = outcome.history[it - 1]
-        ax.imshow(render_formation(rec.best_points, rec.best_alpha, result.colour_rgb, FIG_PX))
+        ax.imshow(render_formation(rec.best_points, rec.best_alpha, result.colour_rgb, FIG_PX, one_polygon=True))
         ax.set_title(f"it = {it}   CS {rec.best:.3f}", fontsize=9)
     ax = axes[-1]
     canvas = Canvas(FIG_PX)

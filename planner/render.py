@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw
 
-from planner.alpha import alpha_shape_rings
+from planner.alpha import alpha_shape_rings, contour_ring
 
 WHITE = (255, 255, 255)
 
@@ -34,12 +34,23 @@ class Canvas:
         return np.stack([px, py], axis=-1)
 
 
-def render_formation(points: np.ndarray, alpha: float, rgb: tuple[int, int, int], size: int) -> np.ndarray:
-    """One formation (M, 2) as an image (size, size, 3) uint8."""
+def render_formation(
+    points: np.ndarray, alpha: float, rgb: tuple[int, int, int], size: int, one_polygon: bool = False
+) -> np.ndarray:
+    """One formation (M, 2) as an image (size, size, 3) uint8.
+
+    ``one_polygon=False`` draws the raw α-shape (several parts or holes past α_f);
+    ``one_polygon=True`` draws the contour the drones will fly (:func:`planner.alpha.contour_ring`):
+    the α-shape at α, or at α_f when α would split it. The search scores the latter.
+    """
     canvas = Canvas(size)
     img = Image.new("RGB", (size, size), WHITE)
     draw = ImageDraw.Draw(img)
-    outers, holes = alpha_shape_rings(points, alpha)
+    if one_polygon:
+        ring = contour_ring(points, alpha)
+        outers, holes = ([] if ring is None else [ring]), []
+    else:
+        outers, holes = alpha_shape_rings(points, alpha)
     for ring in outers:
         draw.polygon([tuple(p) for p in canvas.to_pixels(ring).tolist()], fill=tuple(rgb))
     for ring in holes:
@@ -47,20 +58,32 @@ def render_formation(points: np.ndarray, alpha: float, rgb: tuple[int, int, int]
     return np.asarray(img)
 
 
+def render_polygon(ring: np.ndarray, rgb: tuple[int, int, int], size: int) -> np.ndarray:
+    """A closed polygon (K, 2), e.g. the drones of a result in contour order, filled: (size, size, 3) uint8."""
+    img = Image.new("RGB", (size, size), WHITE)
+    ImageDraw.Draw(img).polygon([tuple(p) for p in Canvas(size).to_pixels(np.asarray(ring)).tolist()], fill=tuple(rgb))
+    return np.asarray(img)
+
+
 def render_formations(
-    points: np.ndarray, alphas: np.ndarray, rgb: np.ndarray | tuple[int, int, int], size: int
+    points: np.ndarray,
+    alphas: np.ndarray,
+    rgb: np.ndarray | tuple[int, int, int],
+    size: int,
+    one_polygon: bool = False,
 ) -> np.ndarray:
     """A batch of formations as images.
 
     ``points``: (B, M, 2) float, unit square, x right / y up; ``alphas``: (B,) float;
-    ``rgb``: (3,) or (B, 3) uint8 fill colours. Returns (B, size, size, 3) uint8 on white.
+    ``rgb``: (3,) or (B, 3) uint8 fill colours; ``one_polygon`` as in :func:`render_formation`.
+    Returns (B, size, size, 3) uint8 on white.
     """
     points = np.asarray(points, dtype=np.float64)
     alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
     colours = np.broadcast_to(np.asarray(rgb, dtype=np.uint8), (len(points), 3))
     out = np.empty((len(points), size, size, 3), dtype=np.uint8)
     for i in range(len(points)):
-        out[i] = render_formation(points[i], float(alphas[i]), tuple(int(c) for c in colours[i]), size)
+        out[i] = render_formation(points[i], float(alphas[i]), tuple(int(c) for c in colours[i]), size, one_polygon)
     return out
 
 

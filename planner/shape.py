@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.alpha import contour_ring
+from planner.alpha import contour_ring, effective_alpha
 from planner.colours import COLOURS
 from planner.contour import resample_closed
 from planner.errors import InvalidInput
@@ -49,6 +49,9 @@ def make_prompt(colour: str, word: str) -> str:
 def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overlap: bool = True):
     """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt.
 
+    Each formation is drawn as the one polygon its drones will fly (``one_polygon=True``), so the
+    score belongs to the shape the show ends up with.
+
     With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
     current one (torch releases the GIL), so rendering hides behind the forward pass.
     """
@@ -58,18 +61,20 @@ def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overl
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         starts = range(0, len(points), step)
         if not overlap or len(starts) < 2:
-            images = render_formations(points, alphas, rgb, size)
+            images = render_formations(points, alphas, rgb, size, one_polygon=True)
             return (scorer.encode_images(images) @ text).astype(np.float64)
         from concurrent.futures import ThreadPoolExecutor
 
         scores = []
         with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = pool.submit(render_formations, points[:step], alphas[:step], rgb, size)
+            pending = pool.submit(render_formations, points[:step], alphas[:step], rgb, size, True)
             for start in starts:
                 images = pending.result()
                 nxt = start + step
                 if nxt < len(points):
-                    pending = pool.submit(render_formations, points[nxt : nxt + step], alphas[nxt : nxt + step], rgb, size)
+                    pending = pool.submit(
+                        render_formations, points[nxt : nxt + step], alphas[nxt : nxt + step], rgb, size, True
+                    )
                 scores.append(scorer.encode_images(images) @ text)
         return np.concatenate(scores).astype(np.float64)
 
@@ -180,7 +185,7 @@ def search_shape_outcome(
         scorer=scorer.id,
         seed=seed,
         settings=config.to_dict(),
-        alpha=outcome.alpha,
+        alpha=effective_alpha(outcome.points, outcome.alpha),
         score=outcome.score,
         history=tuple({"iteration": r.iteration, "best": r.best, "mean": r.mean} for r in outcome.history),
         points=evenly_on_contour(outcome.points, outcome.alpha, config.drones),

@@ -94,7 +94,7 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
             bar.update(1)
             bar.set_postfix(best=f"{record.best:.4f}")
             if recorder is not None:
-                img = render_formation(record.best_points, record.best_alpha, rgb, size)
+                img = render_formation(record.best_points, record.best_alpha, rgb, size, one_polygon=True)
                 recorder.log_at(f"plan/{word}/iteration", "iteration", record.iteration, lambda rr: rr.Image(img))
                 recorder.log_at(f"plan/{word}/score/best", "iteration", record.iteration,
                                 lambda rr: rr.Scalars(record.best))

@@ -42,3 +42,21 @@ def test_batch_shapes_colours_and_degenerates() -> None:
 def test_solid_colour_images() -> None:
     imgs = solid_colour_images(np.array([[1, 2, 3], [4, 5, 6]]), 8)
     assert imgs.shape == (2, 8, 8, 3) and (imgs[1] == [4, 5, 6]).all()
+
+
+def test_one_polygon_draws_the_contour_the_drones_fly() -> None:
+    from scipy import ndimage
+    from shapely.geometry import Polygon
+
+    from planner.alpha import alpha_limit, contour_ring, effective_alpha
+
+    pts = np.random.default_rng(5).uniform(size=(30, 2))
+    too_far = 3 * alpha_limit(pts)
+    raw = _filled(render_formation(pts, too_far, (0, 0, 0), 128))
+    one = _filled(render_formation(pts, too_far, (0, 0, 0), 128, one_polygon=True))
+    assert ndimage.label(raw)[1] > 1  # past alpha_f the raw alpha-shape splits
+    assert ndimage.label(one)[1] == 1
+    span = 1 - 2 * Canvas(128).margin
+    assert one.mean() == pytest.approx(Polygon(contour_ring(pts, too_far)).area * span**2, rel=0.04)
+    assert effective_alpha(pts, too_far) == pytest.approx(alpha_limit(pts))
+    assert effective_alpha(pts, 0.0) == 0.0
