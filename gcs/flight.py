@@ -141,6 +141,7 @@ class Flight:
         self.led_last = np.full((n, 3), -1, dtype=np.int16)
         self.led_last_t = np.full(n, -np.inf)
         self.crashed = np.zeros(n, bool)
+        self.takeoff_tries = np.zeros(n, int)
         self.on_ground_armed_s = np.full(n, np.nan)
         self.record = FlightRecord([link.sysid for link in fleet.links])
         self.worst = (math.inf, 0, 0, 0.0)
@@ -379,6 +380,7 @@ class Flight:
     def _takeoff(self, i: int) -> None:
         fleet, link = self.fleet, self.fleet.links[i]
         self.role[i] = Role.TAKEOFF
+        self.takeoff_tries[i] += 1
         takeoff = (0, 0, 0, 0, 0, 0, self.cfg.takeoff_alt_m)
 
         def after_arm(r: CommandResult) -> None:
@@ -396,6 +398,10 @@ class Flight:
             if not r.ok and climbing:
                 # an ACK was lost and the retry found it already climbing: the first one worked
                 self.event(r.sysid, "retry", f"{r.command} answered {r.error} to a retry, but it is climbing")
+            elif not r.ok and not st.armed and self.takeoff_tries[i] < 3:
+                # e.g. it disarmed itself on the ground (DISARM_DELAY) while others were still arming
+                self.event(r.sysid, "retry", f"{r.error}: arming again and taking off")
+                self._takeoff(i)
             elif not r.ok:
                 self.role[i] = Role.OUT
                 self.event(r.sysid, "command_failed", f"{r.error}; it stays on the ground")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +49,9 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
 
     Raises PreflightFailed (report attached) when refused, GcsError when a parameter cannot be set.
     """
+    if flight_cfg.speedup > 1.0:
+        # a sped-up fleet's own timers (DISARM_DELAY, setpoint timeouts) run faster: so must our retries
+        link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=link_cfg.ack_timeout_s / flight_cfg.speedup)
     with Fleet(addresses, signing_key, link_cfg) as fleet:
         for name, value in params or []:
             failed = fleet.set_param(name, value)
