@@ -7,6 +7,7 @@ on 2 worker processes; the real-time factor is simulated time / wall time of the
 (>= 1 means the fleet can run in real time). Run:
 
     nice .venv/bin/python bench/sitl_realtime.py [--sizes 30 100 200] [--rates 10 20] [--sim-s 20]
+        [--control-hz 100 50]
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sitl.config import VehicleConfig  # noqa: E402
+from sitl.config import SimConfig, VehicleConfig  # noqa: E402
 from sitl.fleet import Fleet, FleetConfig  # noqa: E402
 
 
@@ -61,11 +62,12 @@ def _free_base(n: int) -> int:
         base += n
 
 
-def run_once(n: int, hz: float, sim_s: float, workers: int) -> dict:
+def run_once(n: int, hz: float, sim_s: float, workers: int, control_hz: float = 100.0) -> dict:
     """Run one fleet; returns the real-time factor and what the GCS socket received."""
     base = _free_base(n)
     cfg = FleetConfig(drones=n, base_port=base, speedup=0.0, workers=workers, duration_s=sim_s,
-                      vehicle=dataclasses.replace(VehicleConfig(), telemetry_hz=hz))
+                      vehicle=dataclasses.replace(VehicleConfig(), telemetry_hz=hz),
+                      sim=dataclasses.replace(SimConfig(), control_hz=control_hz))
     fleet = Fleet(cfg)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:  # root may exceed net.core.rmem_max, so the GCS side drops nothing
@@ -123,15 +125,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rates", type=float, nargs="+", default=[10.0, 20.0])
     ap.add_argument("--sim-s", type=float, default=20.0, help="simulated seconds per run")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--control-hz", type=float, nargs="+", default=[100.0],
+                    help="flight-controller rates to try (JSBSim stays at 100 Hz)")
     args = ap.parse_args(argv)
     print(f"cpu cores: {os.cpu_count()}, workers: {args.workers}, load average before: "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'vehicles':>8} {'telem Hz':>8} {'RTF':>6} {'sim s':>6} {'wall s':>7} {'GCS msgs/sim s':>15} "
+    print(f"{'vehicles':>8} {'ctrl Hz':>7} {'telem Hz':>8} {'RTF':>6} {'sim s':>6} {'wall s':>7} {'GCS msgs/sim s':>15} "
           f"{'per vehicle':>11} {'datagrams/sim s':>15} {'airborne':>8} {'failed':>6}")
     for n in args.sizes:
-        for hz in args.rates:
-            r = run_once(n, hz, args.sim_s, args.workers)
-            print(f"{r['n']:>8} {r['hz']:>8.0f} {r['rtf']:>6.2f} {r['sim_s']:>6.1f} {r['wall_s']:>7.1f} "
+        for hz, ctrl in ((h, c) for c in args.control_hz for h in args.rates):
+            r = run_once(n, hz, args.sim_s, args.workers, ctrl)
+            print(f"{r['n']:>8} {ctrl:>7.0f} {r['hz']:>8.0f} {r['rtf']:>6.2f} {r['sim_s']:>6.1f} {r['wall_s']:>7.1f} "
                   f"{r['msgs_per_sim_s']:>15.0f} {r['msgs_per_sim_s'] / n:>11.1f} {r['datagrams_per_sim_s']:>15.0f} "
                   f"{r['airborne']:>8} {r['failed']:>6}",
                   flush=True)

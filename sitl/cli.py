@@ -10,14 +10,14 @@ import sys
 import time
 from pathlib import Path
 
-from sitl.config import Origin, VehicleConfig
+from sitl.config import Origin, SimConfig, VehicleConfig
 from sitl.errors import ConfigError
 
 
 def _parser() -> argparse.ArgumentParser:
     from sitl.fleet import FleetConfig
 
-    f, v, o = FleetConfig(), VehicleConfig(), Origin()
+    f, v, o, s = FleetConfig(), VehicleConfig(), Origin(), SimConfig()
     p = argparse.ArgumentParser(
         prog="clipswarm sitl",
         description="JSBSim quadcopters that speak MAVLink 2 like ArduPilot Copter. Vehicle i listens on "
@@ -49,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
     p.add_argument("--turbulence", type=int, default=v.turbulence_severity,
                    help="Dryden turbulence severity 0..7 (scaled by --wind; 0 = off)")
+    p.add_argument("--control-hz", type=float, default=s.control_hz, choices=(25.0, 50.0, 100.0),
+                   help=f"flight-controller rate; JSBSim runs at {s.physics_hz:g} Hz (50 saves CPU for big fleets)")
     p.add_argument("--duration", type=float, default=f.duration_s,
                    help="stop after this much simulated time, seconds; 0 = until Ctrl-C")
     p.add_argument("--quiet", action="store_true", help="print only errors")
@@ -82,7 +84,8 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
         raise ConfigError("--turbulence must be 0..7")
     cfg = FleetConfig(drones=drones, base_port=args.base_port, host=args.host, speedup=args.speedup,
                       lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
-                      duration_s=args.duration, origin=origin, vehicle=vcfg)
+                      duration_s=args.duration, origin=origin, vehicle=vcfg,
+                      sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz))
     key = read_signing_key(args.signing_key) if args.signing_key else None
     faults = [parse_fault_spec(s) for s in args.fault]
     make_specs(cfg, homes)  # validates counts, ports and homes now, before any process starts

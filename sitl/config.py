@@ -102,7 +102,10 @@ class VehicleConfig:
 class SimConfig:
     """Simulation stepping."""
 
-    #: physics and controller rate, Hz (one JSBSim step per controller step)
+    #: JSBSim rate, Hz (the feet's spring-dampers need 100 Hz or more)
     physics_hz: float = 100.0
+    #: flight controller (and vehicle logic) rate, Hz; physics_hz / control_hz JSBSim steps per control
+    #: step. 50 saves about a third of the CPU per vehicle for big fleets, at a small loss of tracking
+    control_hz: float = 100.0
     #: lock-step frame: every process waits for the others after this much simulated time, seconds
     frame_s: float = 0.05

@@ -79,12 +79,15 @@ class QuadDynamics:
         home_ne_m: tuple[float, float],
         dt_s: float,
         airframe: AirframeConfig,
+        substeps: int = 1,
     ) -> None:
         import jsbsim
 
         install_quiet_logger()
         self.airframe = airframe
         self.dt_s = dt_s
+        #: JSBSim steps per ``step`` call (each dt_s / substeps long)
+        self.substeps = max(1, int(substeps))
         self.lat0_deg, self.lon0_deg = origin_lat_deg, origin_lon_deg
         self.ground_amsl_m = ground_amsl_m
         fdm = jsbsim.FGFDMExec(None)
@@ -94,7 +97,7 @@ class QuadDynamics:
         ):
             raise ModelLoadError(f"JSBSim could not load {AIRCRAFT_DIR / MODEL_NAME}")
         fdm.disable_output()
-        fdm.set_dt(dt_s)
+        fdm.set_dt(dt_s / self.substeps)
         lat, lon = ne_to_latlon(origin_lat_deg, origin_lon_deg, home_ne_m[0], home_ne_m[1])
         fdm["ic/lat-geod-deg"] = lat
         fdm["ic/long-gc-deg"] = lon
@@ -139,17 +142,19 @@ class QuadDynamics:
     def step(self, rotor_cmd_n: list[float]) -> RigidState:
         """Advance one dt with commanded rotor thrusts (N, ArduPilot quad-X order); returns the new state."""
         af = self.airframe
-        alpha = min(1.0, self.dt_s / af.motor_tau_s)
+        alpha = min(1.0, self.dt_s / self.substeps / af.motor_tau_s)
         thrust = self.rotor_thrust_n
-        for i in range(4):
-            cmd = min(max(rotor_cmd_n[i], 0.0), af.rotor_max_thrust_n) * self.rotor_health[i]
-            thrust[i] += (cmd - thrust[i]) * alpha
-            if thrust[i] < 1e-6:
-                thrust[i] = 0.0  # no denormals: they make the float arithmetic crawl
-            self._thrust_nodes[i].set_double_value(thrust[i])
-        # rotors 0 and 1 spin one way, 2 and 3 the other: their drag torque yaws the frame
-        self._yaw_node.set_double_value(af.yaw_torque_per_thrust_m * (thrust[0] + thrust[1] - thrust[2] - thrust[3]))
-        self.fdm.run()
+        cmds = [min(max(rotor_cmd_n[i], 0.0), af.rotor_max_thrust_n) * self.rotor_health[i] for i in range(4)]
+        for _ in range(self.substeps):
+            for i in range(4):
+                thrust[i] += (cmds[i] - thrust[i]) * alpha
+                if thrust[i] < 1e-6:
+                    thrust[i] = 0.0  # no denormals: they make the float arithmetic crawl
+                self._thrust_nodes[i].set_double_value(thrust[i])
+            # rotors 0 and 1 spin one way, 2 and 3 the other: their drag torque yaws the frame
+            self._yaw_node.set_double_value(
+                af.yaw_torque_per_thrust_m * (thrust[0] + thrust[1] - thrust[2] - thrust[3]))
+            self.fdm.run()
         self.state = self.read_state()
         return self.state
 

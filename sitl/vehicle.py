@@ -41,6 +41,8 @@ ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER, Mode.BRAKE)
 FORCE_MAGIC = 21196.0
 #: rotor thrust while armed on the ground (spin at idle), fraction of max
 IDLE_FRACTION = 0.05
+#: battery, crash and failsafe checks run this often, seconds
+SLOW_PERIOD_S = 0.1
 
 
 @dataclass
@@ -96,6 +98,7 @@ class Vehicle:
         self.faults = Faults()
         self.events = Events()
         self._turbulence = 0
+        self._slow_dt = 0.0
         self.apply_wind()
 
     # ------------------------------------------------------------------ state
@@ -302,10 +305,14 @@ class Vehicle:
         else:
             cmd = [0.0, 0.0, 0.0, 0.0]
         self.dyn.step(cmd)
-        self._battery(dt)
-        self._crash_check(dt)
-        if self.armed and self.is_flying():
-            self._failsafes()
+        # the slow checks run at about 10 Hz, as an autopilot's do (and it saves CPU in big fleets)
+        self._slow_dt += dt
+        if self._slow_dt >= SLOW_PERIOD_S - 1e-9:
+            slow_dt, self._slow_dt = self._slow_dt, 0.0
+            self._battery(slow_dt)
+            self._crash_check(slow_dt)
+            if self.armed and self.is_flying():
+                self._failsafes()
 
     def _mode_logic(self, dt: float) -> None:
         cfg = self.cfg
@@ -364,7 +371,8 @@ class Vehicle:
 
     def _battery(self, dt: float) -> None:
         # ideal rotor power T^1.5 / sqrt(2 rho A), 9.5" props; figure of merit x motor efficiency 0.48
-        p_w = sum(t**1.5 for t in self.dyn.rotor_thrust_n) / 0.332 / 0.48
+        t0, t1, t2, t3 = self.dyn.rotor_thrust_n
+        p_w = (t0 * math.sqrt(t0) + t1 * math.sqrt(t1) + t2 * math.sqrt(t2) + t3 * math.sqrt(t3)) / 0.332 / 0.48
         self.current_a = 0.3 + p_w / max(self.battery_voltage_v(), 1.0)
         self.consumed_mah += self.current_a * dt / 3.6
 

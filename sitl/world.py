@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from sitl.config import Origin, SimConfig, VehicleConfig
 from sitl.dynamics import QuadDynamics
 from sitl.endpoint import Endpoint
+from sitl.errors import ConfigError
 from sitl.faults import Fault
 from sitl.vehicle import Vehicle
 
@@ -64,7 +65,12 @@ class World:
     host: str = "127.0.0.1"
 
     def __post_init__(self) -> None:
-        self.dt_s = 1.0 / self.sim.physics_hz
+        substeps = self.sim.physics_hz / self.sim.control_hz
+        if substeps < 1 or abs(substeps - round(substeps)) > 1e-9:
+            raise ConfigError(f"physics rate {self.sim.physics_hz} Hz must be a multiple of the control rate "
+                              f"{self.sim.control_hz} Hz")
+        self.substeps = int(round(substeps))
+        self.dt_s = 1.0 / self.sim.control_hz
         self.time_s = 0.0
         self.steps = 0
         self.vehicles: dict[int, Vehicle] = {}
@@ -79,7 +85,7 @@ class World:
         try:
             for spec in self.specs:
                 dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
-                                   spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe)
+                                   spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
                 ep = Endpoint(v, spec.port, self.host, self.signing_key)
                 self.vehicles[spec.sysid] = v

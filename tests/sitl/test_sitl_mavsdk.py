@@ -77,7 +77,8 @@ async def _fly(port: int) -> dict:
         await act.land()
 
         async def disarmed():
-            return not await tel.armed()
+            # HEARTBEAT and EXTENDED_SYS_STATE both come at 1 Hz: wait for both to tell
+            return not await tel.armed() and (await tel.landed_state()).name == "ON_GROUND"
 
         seen["disarmed"] = await _wait(disarmed, 40.0)
         seen["landed_state"] = (await tel.landed_state()).name
