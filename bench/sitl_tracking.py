@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sitl.config import VehicleConfig  # noqa: E402
+from sitl.config import SimConfig, VehicleConfig  # noqa: E402
 from sitl.world import VehicleSpec, World  # noqa: E402
 
 ALT_M = 10.0
@@ -42,10 +42,11 @@ class _W:
 class Rig:
     """One vehicle in a World and a GCS socket streaming setpoints at 20 Hz."""
 
-    def __init__(self, wind_m_s: float, port: int) -> None:
+    def __init__(self, wind_m_s: float, port: int, control_hz: float = 100.0) -> None:
         cfg = dataclasses.replace(VehicleConfig(), wind_speed_m_s=wind_m_s, wind_dir_deg=270.0,
                                   turbulence_severity=TURBULENCE if wind_m_s > 0 else 0)
-        self.world = World([VehicleSpec(0, 1, port, (0.0, 0.0))], vehicle_cfg=cfg)
+        self.world = World([VehicleSpec(0, 1, port, (0.0, 0.0))], vehicle_cfg=cfg,
+                           sim=dataclasses.replace(SimConfig(), control_hz=control_hz))
         self.v = self.world.vehicles[1]
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
@@ -76,7 +77,7 @@ class Rig:
             pos, vel = setpoint(t)
             self.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_VEL,
                                                         *pos, *vel, 0, 0, 0, 0, 0)
-            for _ in range(5):
+            for _ in range(max(1, int(round(0.05 / self.world.dt_s)))):
                 self.world.step()
                 ts = self.world.time_s - t0
                 ideal, _ = setpoint(ts)  # error against the continuous setpoint, not the 20 Hz samples
@@ -135,13 +136,14 @@ def main(argv: list[str] | None = None) -> int:
     """Run the three tests with and without wind; print a table (and a PNG with --png)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--png", type=Path, help="write step/ramp/hover plots here")
+    ap.add_argument("--control-hz", type=float, default=100.0, help="flight-controller rate (JSBSim: 100 Hz)")
     args = ap.parse_args(argv)
     results, traces = {}, {}
     for wind in (0.0, 5.0):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
-        rig = Rig(wind, port)
+        rig = Rig(wind, port, args.control_hz)
         try:
             rig.takeoff()
             r1, s_rows = step_test(rig)
@@ -152,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         results[wind] = {**r1, **r2, **r3}
         traces[wind] = (s_rows, r_rows, h_rows)
     keys = list(results[0.0])
+    print(f"controller {args.control_hz:g} Hz, JSBSim 100 Hz")
     print(f"{'metric':<22}{'no wind':>12}{'5 m/s wind':>14}")
     for k in keys:
         print(f"{k:<22}{results[0.0][k]:>12.3f}{results[5.0][k]:>14.3f}")
