@@ -88,6 +88,7 @@ class EchoVehicle:
         lon = 149.165237 + math.degrees(self.home[1] / (6378137.0 * math.cos(math.radians(-35.363262))))
         self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), 584000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
         self.mav.extended_sys_state_send(0, self.landed)
+        self.mav.gps_raw_int_send(0, 3, int(lat * 1e7), int(lon * 1e7), 584000, 80, 120, 0, 0, 12)
 
     def fast(self, now: float, boot: float) -> None:
         self.mav.local_position_ned_send(int((now - boot) * 1000), *self.pos, *self.vel)

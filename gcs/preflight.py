@@ -82,6 +82,7 @@ def _ready(fleet: Fleet) -> bool:
     return all(
         link.state.heartbeat_wall_s > -math.inf and link.state.pos_ned_m is not None
         and link.state.home_lat_lon_deg is not None and link.state.battery_pct is not None
+        and link.state.gps_fix >= 3
         for link in fleet.links
     )
 
@@ -120,6 +121,8 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.problems.append(f"battery {st.battery_pct:.0f}% < {cfg.min_battery_pct:g}%")
         if st.pos_ned_m is None:
             c.problems.append("no LOCAL_POSITION_NED")
+        if st.gps_fix < 3:
+            c.problems.append(f"no 3D GPS fix (fix type {st.gps_fix})")
         if st.home_lat_lon_deg is None:
             c.problems.append("no HOME_POSITION")
     frame, origin = None, "unknown"

@@ -122,7 +122,10 @@ class SitlProcess:
 
     def __enter__(self) -> SitlProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        # its own session: a Ctrl-C in the terminal reaches only the ground station, which aborts and
+        # lands the fleet before stopping it (SIGINT to the whole group would stop the fleet at once)
+        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                     start_new_session=True)
         self._reader = threading.Thread(target=self._read, name="sitl-output", daemon=True)
         self._reader.start()
         end = time.monotonic() + self.cfg.start_timeout_s

@@ -79,3 +79,32 @@ def test_rehearse_without_key_cannot_fly_a_signed_fleet(tmp_path, capsys) -> Non
         sitl.wait(15)
     assert code == 1
     assert "no heartbeat" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_rehearse_sigterm_aborts_and_lands_everyone(tmp_path) -> None:  # noqa: ANN001
+    """SIGTERM to a running ``clipswarm rehearse``: every vehicle flies to its column and lands; exit 1."""
+    import signal
+    import time
+
+    show = tmp_path / "line.json"
+    write_show(line_show(3), show)
+    report = tmp_path / "abort.json"
+    proc = subprocess.Popen([sys.executable, "-m", "clipswarm", "rehearse", str(show), "--speedup", "4",
+                             "--base-port", str(_free_base(3)), "--report", str(report)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        for line in proc.stderr:  # type: ignore[union-attr]
+            if "airborne   3/3" in line or time.monotonic() > deadline:
+                break
+        proc.send_signal(signal.SIGTERM)
+        rest = proc.communicate(timeout=120)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1, rest
+    rep = json.loads(report.read_text())
+    assert rep["aborted"] is True and rep["landed"] is True
+    assert any(e["kind"] == "abort" and "SIGTERM" in e["text"] for e in rep["events"])
