@@ -58,3 +58,28 @@ def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_pat
     rep = json.loads(report.read_text())
     assert rep["landed"] is True and rep["closest_pair"]["distance_m"] > 3.5
     assert report.with_suffix(".png").exists()
+
+
+def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, capsys) -> None:  # noqa: ANN001
+    from gcs.rehearse import read_faults
+
+    f = tmp_path / "faults.txt"
+    f.write_text('# c\n\n{"kind": "motor", "sysid": 3, "at_s": 12, "motor": 1}\nlink_loss:sysid=2,at=4.5,duration=3\ngust\n')
+    assert read_faults(f) == [(0.0, "gust"), (4.5, "link_loss:sysid=2,duration=3"),
+                              (12.0, '{"kind": "motor", "sysid": 3, "motor": 1}')]
+    f.write_text('{"sysid": 3}\n')
+    assert main(["rehearse", str(show_file), "--faults", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("clipswarm rehearse:") and "line 1" in err and "kind" in err
+    assert main(["rehearse", str(show_file), "--speedup", "0"]) == 2
+    assert main(["fly", str(show_file), "--fleet", "udpout:127.0.0.1:1", "--set-param", "X"]) == 2
+
+
+def test_help_lists_every_default(capsys) -> None:  # noqa: ANN001
+    for cmd in ("fly", "rehearse"):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        out = capsys.readouterr().out
+        for flag in ("--rate-hz", "--drift-land-m", "--orca-radius-m", "--home-tolerance-m", "--ack-timeout-s"):
+            assert flag in out
+    assert "--faults" in out and "--speedup" in out

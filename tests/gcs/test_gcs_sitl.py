@@ -61,6 +61,17 @@ def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: A
         assert fleet.wait(lambda: all(lk.state.mode_name == "GUIDED" for lk in fleet.links), 5.0)
 
 
+def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:  # noqa: ANN001
+    show = line_show(3)
+    base = free_ports(3)
+    lossy = dataclasses.replace(FAST_LINKS, loss=0.4, retries=20, ack_timeout_s=0.1)
+    with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base + i) for i in range(3)],
+                                                          config=lossy) as fleet:
+        results = fleet.run_commands([(s, mavlink.MAV_CMD_DO_SET_MODE, (1, 4)) for s in (1, 2, 3)])
+        assert all(r.ok for r in results.values())  # P(21 straight losses at 64 %) < 1e-4 per vehicle
+        assert sum(lk.lost_datagrams for lk in fleet.links) > 0
+
+
 def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa: ANN001
     base = free_ports(2)
     with Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
