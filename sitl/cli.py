@@ -162,7 +162,13 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:  # noqa: ANN001
             f"{[w.process.pid for w in fleet.workers]}")
         wall0 = time.monotonic()
         next_fault_check = 0.0
+        warned_slow = False
         while fleet.poll(0.05) and stopping["sig"] is None:
+            rtf = fleet.realtime_factor()
+            if cfg.speedup > 0 and not warned_slow and time.monotonic() - wall0 > 10 and rtf < 0.9 * cfg.speedup:
+                warned_slow = True
+                print(f"sitl: falling behind: {rtf:.2f}x real time of the {cfg.speedup:g}x asked; try "
+                      f"--control-hz 50, a lower --telemetry-hz or fewer --drones", file=sys.stderr, flush=True)
             if time.monotonic() >= next_fault_check:
                 next_fault_check = time.monotonic() + 0.2
                 try:

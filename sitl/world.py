@@ -209,11 +209,15 @@ class World:
 
     # ------------------------------------------------------------------ output
     def snapshot(self) -> list[tuple]:
-        """Per live vehicle: (sysid, true (east, north, up) m in the fleet frame, rgb, armed, mode, crashed)."""
+        """Per live vehicle: (sysid, true (east, north, up) m in the fleet frame, rgb, armed, mode, crashed,
+        true velocity (east, north, up) m/s, (roll, pitch, yaw) degrees)."""
         out = []
         for sysid, v in self.vehicles.items():
-            n, e, d = v.dyn.state.pos_ned_m
-            out.append((sysid, (e, n, -d), v.led_rgb, v.armed, int(v.mode), v.crashed))
+            s = v.dyn.state
+            n, e, d = s.pos_ned_m
+            vn, ve, vd = s.vel_ned_m_s
+            att = (math.degrees(s.roll_rad), math.degrees(s.pitch_rad), math.degrees(s.yaw_rad))
+            out.append((sysid, (e, n, -d), v.led_rgb, v.armed, int(v.mode), v.crashed, (ve, vn, -vd), att))
         return out
 
     def close(self) -> None:

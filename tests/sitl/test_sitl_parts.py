@@ -97,16 +97,22 @@ def test_rerun_recorder_logs_and_a_failure_warns_once(tmp_path):
 
     path = tmp_path / "r.rrd"
     rec = RerunRecorder(path)
-    rec.log(0.1, [(2, (3.0, 0.0, 5.0), (0, 0, 255), True, 4, False), (1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False)])
+    z = (0.0, 0.0, 0.0)
+    rec.log(0.1, [(2, (3.0, 0.0, 5.0), (0, 0, 255), True, 4, False, (1.0, 0.0, 0.0), (0.0, 0.0, 90.0)),
+                  (1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False, z, z)])
     with pytest.warns(RuntimeWarning, match="Rerun logging failed"):
-        rec.log(0.2, [(1, ("not", "a", "number"), (0, 0, 0), True, 4, False)])
+        rec.log(0.2, [(1, ("not", "a", "number"), (0, 0, 0), True, 4, False, z, z)])
     assert rec.failed
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        rec.log(0.3, [(1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False)])  # silent: recording stopped
+        rec.log(0.3, [(1, (0.0, 0.0, 1.0), (0, 0, 0), True, 4, False, z, z)])  # silent: recording stopped
     rec.close()
     chunks = list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
     drones = [c for c in chunks if c.entity_path == "/sitl/drones"][0].to_record_batch()
     pos = drones.column("Points3D:positions").to_pylist()[0]
     assert [list(p) for p in pos] == [[0.0, 0.0, 1.0], [3.0, 0.0, 5.0]]  # sorted by sysid
     assert drones.column("Points3D:colors").to_pylist()[0] == [0x5A5A5AFF, 0x0000FFFF]  # unlit -> grey
+    state = [c for c in chunks if c.entity_path == "/sitl/vehicles/2/state"]
+    batches = [c.to_record_batch() for c in state]
+    values = [v for b in batches if "Scalars:scalars" in b.schema.names for v in b.column("Scalars:scalars").to_pylist()]
+    assert values[0] == [3.0, 0.0, 5.0, 1.0, 0.0, 0.0, 0.0, 0.0, 90.0]
