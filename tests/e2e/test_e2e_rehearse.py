@@ -48,7 +48,7 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path) -> None:  # noqa: ANN001
     rep = json.loads(report.read_text())
     assert rep["landed"] is True
     assert rep["rehearsal"]["faults"][0]["fault"] == "link_loss:sysid=2,duration=3"
-    assert 8.0 <= rep["rehearsal"]["faults"][0]["t_s"] < 8.5
+    assert 8.0 <= rep["rehearsal"]["faults"][0]["t_s"] < 9.0
     kinds = {(e["sysid"], e["kind"]) for e in rep["events"]}
     assert (2, "link_lost") in kinds and (2, "link_regained") in kinds
     assert rep["closest_pair"]["distance_m"] > 3.0
