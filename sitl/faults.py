@@ -28,7 +28,7 @@ class Fault:
     kind: str
     sysid: int | None = None
     at_s: float | None = None
-    #: how long it lasts; 0 = for good (motor, crash) / default below
+    #: how long it lasts (link_loss, gps_glitch, gust); motor and crash are for good
     duration_s: float = 5.0
     #: motor index 0-3 (ArduPilot quad-X order) for kind motor
     motor: int = 0

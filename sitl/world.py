@@ -191,7 +191,7 @@ class World:
             v.dyn.rotor_health[f.motor] = 0.0
         elif f.kind == "gps_glitch":
             v.faults.gps_offset_ned_m = f.offset_m
-        permanent = f.kind == "motor" and f.duration_s == 0
+        permanent = f.kind == "motor"  # a failed motor does not come back
         end = math.inf if permanent else self.time_s + (f.duration_s or 5.0)
         self._active.append(_Active(f, sysid, self.time_s, end))
 

@@ -127,7 +127,7 @@ def test_gust_pushes_and_motor_failure_crashes(world_factory, make_gcs):
     airborne(world, gcs2, 5.0, sysid=2)
     v1, v2 = world.vehicles[1], world.vehicles[2]
     world.inject(Fault("gust", sysid=1, duration_s=4.0, gust_m_s=(0.0, 8.0, 0.0)))
-    world.inject(Fault("motor", sysid=2, motor=0, duration_s=0))
+    world.inject(Fault("motor", sysid=2, motor=0))
     peak = 0.0
     for _ in range(40):
         fly(world, [gcs1, gcs2], 0.1)
