@@ -250,3 +250,17 @@ def test_lockstep_fleet_stops_promptly_on_sigterm(run_sitl):
     assert run.stop(signal.SIGTERM) == 0
     assert time.monotonic() - t0 < 4.0
     assert "stopped (signal 15)" in run.output()
+
+
+def test_main_in_process_smoke(tmp_path, capsys):
+    from sitl.cli import main
+
+    base = free_port(2)
+    rrd = tmp_path / "smoke.rrd"
+    rc = main(["--drones", "2", "--base-port", str(base), "--speedup", "0", "--duration", "3",
+               "--rerun", str(rrd), "--control-hz", "50", "--telemetry-hz", "20"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert re.search(r"stopped \(done\): 3\.\d s simulated", out), out
+    assert rrd.stat().st_size > 1000
+    assert _ports_free(base, 2)
