@@ -116,3 +116,23 @@ def test_rerun_recorder_logs_and_a_failure_warns_once(tmp_path):
     batches = [c.to_record_batch() for c in state]
     values = [v for b in batches if "Scalars:scalars" in b.schema.names for v in b.column("Scalars:scalars").to_pylist()]
     assert values[0] == [3.0, 0.0, 5.0, 1.0, 0.0, 0.0, 0.0, 0.0, 90.0]
+
+
+def test_homes_from_the_golden_show_file():
+    """The show format's own example (tests/shows/golden) is read without importing shows/."""
+    import math
+    from pathlib import Path
+
+    golden = Path(__file__).resolve().parents[1] / "shows" / "golden" / "show_v1.json"
+    if not golden.exists():
+        pytest.skip("no golden show file in this checkout")
+    data = json.loads(golden.read_text())
+    homes, origin = read_homes(golden)
+    assert len(homes) == len(data["drones"])
+    h = math.radians(data["frame"].get("heading_deg") or 0.0)
+    for (north, east), d in zip(homes, sorted(data["drones"], key=lambda d: d["id"]), strict=True):
+        x, y = d["home_m"][0], d["home_m"][1]
+        assert math.hypot(north, east) == pytest.approx(math.hypot(x, y))
+        assert north == pytest.approx(-x * math.sin(h) + y * math.cos(h))
+    if data["frame"].get("origin"):
+        assert origin.lat_deg == data["frame"]["origin"]["lat_deg"]
