@@ -106,7 +106,7 @@ def _run(args: argparse.Namespace, addresses: list, key: bytes | None, speedup: 
             signal.signal(s, h)
     r = outcome.report or {}
     cp = r.get("closest_pair") or {}
-    _say(f"\nlanded={r.get('landed')} aborted={r.get('aborted')} closest pair {cp.get('distance_m')} m "
+    _say(f"\nlanded={r.get('landed')} aborted={r.get('aborted')} crashed={r.get('crashed')} closest pair {cp.get('distance_m')} m "
          f"(sysid {cp.get('a')}-{cp.get('b')} at {cp.get('t_s')} s) tracking rms mean "
          f"{r['tracking_summary']['rms_m_mean']} m max {r['tracking_summary']['max_m']} m; "
          f"report {report} (+ {png_path(report).name})")

@@ -110,6 +110,8 @@ class FlightRecord:
     setpoints_sent: int = 0
     overruns: int = 0
     aborted: bool = False
+    #: system ids of the vehicles that reported a crash (MAV_STATE_EMERGENCY)
+    crashed: list[int] = field(default_factory=list)
 
 
 def _now_ms(wall0: float) -> int:
@@ -230,6 +232,7 @@ class Flight:
                 next_wall = time.monotonic()
             self.fleet.sleep_until(next_wall)
         self.record.final_armed = [link.state.armed for link in self.fleet.links]
+        self.record.crashed = [link.sysid for i, link in enumerate(self.fleet.links) if self.crashed[i]]
         self.record.final_role = [int(r) for r in self.role]
         return self.record
 
@@ -330,6 +333,8 @@ class Flight:
             if st.system_status == mavlink.MAV_STATE_EMERGENCY and not self.crashed[i]:
                 self.crashed[i] = True
                 self.event(link.sysid, "crashed", st.last_text() or "vehicle reports an emergency")
+                if Role(self.role[i]) in (Role.SHOW, Role.ABORT, Role.TAKEOFF):
+                    self.role[i] = Role.FAILSAFE  # no more setpoints; the others avoid it
 
     def _roles(self, t: float, pos: np.ndarray, plan: np.ndarray) -> None:
         cfg, fleet, tl = self.cfg, self.fleet, self.tl
@@ -353,6 +358,10 @@ class Flight:
                     self.role[i] = Role.SHOW
                 elif t - tl.liftoff_s[i] > cfg.takeoff_timeout_s:
                     self._land(i, Role.FAILSAFE, "takeoff_timeout", f"still climbing at {z:.1f} m: LAND")
+            if Role(self.role[i]) in (Role.SHOW, Role.ABORT) and not st.armed:
+                self.role[i] = Role.FAILSAFE
+                self.event(sysid, "disarmed", "disarmed in the air: avoided until it is down")
+                continue
             if Role(self.role[i]) in (Role.SHOW, Role.TAKEOFF, Role.ABORT):
                 if st.custom_mode in (COPTER_MODES["LAND"], COPTER_MODES["RTL"], COPTER_MODES["LOITER"]) \
                         and Role(self.role[i]) != Role.TAKEOFF:
@@ -422,10 +431,12 @@ class Flight:
 
     def _landed_check(self, i: int, t: float) -> None:
         st = self.fleet.links[i].state
-        if not st.armed and st.heartbeat_wall_s > st.pos_wall_s - 2.0 and st.landed_state in (0, 1):
+        low = st.pos_ned_m is None or st.pos_ned_m[2] > -0.5  # a crashed vehicle disarms while falling
+        if not st.armed and st.heartbeat_wall_s > st.pos_wall_s - 2.0 and st.landed_state in (0, 1) and low:
             if Role(self.role[i]) != Role.TAKEOFF or t - self.tl.liftoff_s[i] > 2.0:
                 self.role[i] = Role.DONE
-                self.event(st.sysid, "landed", "landed and disarmed")
+                self.event(st.sysid, "landed", "down and disarmed after a crash" if self.crashed[i]
+                           else "landed and disarmed")
             return
         if st.armed and st.landed_state == 1 and Role(self.role[i]) != Role.TAKEOFF:
             if np.isnan(self.on_ground_armed_s[i]):

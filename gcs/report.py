@@ -135,6 +135,7 @@ def build_report(show: Show, rec: FlightRecord, speedup: float = 1.0, extra: dic
         "drones": show.drone_count,
         "landed": bool(final_ok) and all(final_ok),
         "aborted": rec.aborted,
+        "crashed": list(rec.crashed),
         "closest_pair": closest_pair(t, pos, role, show.safety.min_nav_altitude_m),
         "min_distance_m": show.safety.min_distance_m,
         "tracking": track,

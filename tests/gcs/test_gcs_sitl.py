@@ -246,3 +246,23 @@ def test_preflight_warns_of_slow_descent_and_param_set_fixes_it(free_ports) -> N
         assert sim.call(lambda w: [v.cfg.max_speed_down_m_s for v in w.vehicles.values()]) == [2.5, 2.5]
         assert run_preflight(fleet, show).warnings == []
         assert fleet.set_param("NO_SUCH_PARAM", 1.0) == [1, 2]
+
+
+def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> None:  # noqa: ANN001
+    show = line_show(3, spacing_m=6.0)
+    state = {"done": False}
+
+    def tick(t, sim, flight):  # noqa: ANN001
+        if t >= 8.0 and not state["done"]:
+            state["done"] = True
+            sim.call(lambda w: w.inject(Fault("motor", sysid=3, motor=0, duration_s=0.0)))
+
+    report, final = _fly(show, free_ports(3), on_tick=tick)
+    mine = [e["kind"] for e in report["events"] if e["sysid"] == 3]
+    assert "bubble_fence" in mine or "crashed" in mine or "drift" in mine, mine
+    assert report["landed"] is True and all(not a for a, _, _ in final.values())
+    landed_t = {e["sysid"]: e["t_s"] for e in report["events"] if e["kind"] == "landed"}
+    assert landed_t[3] < min(landed_t[1], landed_t[2]) - 10.0, report["events"]  # 3 came down early
+    assert report["closest_pair"]["distance_m"] > 3.0
+    if "crashed" in mine:
+        assert report["crashed"] == [3]
