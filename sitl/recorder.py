@@ -29,8 +29,8 @@ class RerunRecorder:
         self.path = Path(path)
         self.rec = rr.RecordingStream("clipswarm_sitl")
         self.rec.save(str(self.path))
-        self.rec.log("sitl/ground", rr.Boxes3D(half_sizes=[[50.0, 50.0, 0.01]], colors=[[60, 60, 60]]), static=True)
         self._named: set[int] = set()
+        self._blueprint_sent = False
 
     def log(self, t_s: float, rows: list[tuple]) -> None:
         """Log one snapshot: rows as ``World.snapshot`` makes them."""
@@ -40,11 +40,14 @@ class RerunRecorder:
             rr, rec = self.rr, self.rec
             rec.set_time("sim_time", duration=t_s)
             rows = sorted(rows)
+            if not self._blueprint_sent:
+                self._send_blueprint(rows[0][0])
+                self._log_ground(np.array([r[1] for r in rows], dtype=np.float64))
             pos = np.array([r[1] for r in rows], dtype=np.float32)
             rgb = np.array([r[2] for r in rows], dtype=np.uint8)
             # an unlit (black) light is drawn grey so the drone stays visible
             shown = np.where(rgb.sum(axis=1, keepdims=True) == 0, np.uint8(90), rgb)
-            rec.log("sitl/drones", rr.Points3D(pos, colors=shown, radii=0.25, labels=[str(r[0]) for r in rows]))
+            rec.log("sitl/drones", rr.Points3D(pos, colors=shown, radii=0.4, labels=[str(r[0]) for r in rows]))
             for r in rows:
                 base = f"sitl/vehicles/{r[0]}"
                 if r[0] not in self._named:
@@ -60,6 +63,33 @@ class RerunRecorder:
                 raise
             self.failed = True
             warnings.warn(f"Rerun logging failed, recording stopped: {exc}", RuntimeWarning, stacklevel=2)
+
+    def _log_ground(self, pos: np.ndarray) -> None:
+        """A ground plate under the fleet's homes (10 m margin), just below z = 0."""
+        lo, hi = pos[:, :2].min(axis=0) - 10.0, pos[:, :2].max(axis=0) + 10.0
+        centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, -0.06]
+        half = [(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, 0.05]
+        self.rec.log("sitl/ground", self.rr.Boxes3D(centers=[centre], half_sizes=[half], colors=[[70, 70, 70]],
+                                                    fill_mode="solid"), static=True)
+
+    def _send_blueprint(self, first_sysid: int) -> None:
+        """Layout: the fleet in 3D (large), and the first vehicle's true state and light over time."""
+        import rerun.blueprint as rrb
+
+        self._blueprint_sent = True
+        vehicle = f"sitl/vehicles/{first_sysid}"
+        self.rec.send_blueprint(rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(name="fleet (true positions, light colours)", origin="sitl",
+                                  contents=["sitl/drones", "sitl/ground"]),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(name=f"vehicle {first_sysid}: true state", origin=f"{vehicle}/state"),
+                    rrb.TimeSeriesView(name=f"vehicle {first_sysid}: light", origin=f"{vehicle}/led_rgb"),
+                ),
+                column_shares=[3, 2],
+            ),
+            collapse_panels=True,
+        ))
 
     def close(self) -> None:
         """Flush and close the recording."""
