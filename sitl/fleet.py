@@ -77,6 +77,9 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
 
     try:
         world = World(specs, cfg.origin, cfg.vehicle, cfg.sim, key, cfg.host)
+    except ConfigError as exc:
+        conn.send(("error", wid, str(exc)))
+        return
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which decides
         conn.send(("error", wid, f"{type(exc).__name__}: {exc}"))
         return

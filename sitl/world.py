@@ -87,7 +87,11 @@ class World:
                 dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
-                ep = Endpoint(v, spec.port, self.host, self.signing_key)
+                try:
+                    ep = Endpoint(v, spec.port, self.host, self.signing_key)
+                except OSError as exc:
+                    raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
+                                      f"{exc.strerror or exc}") from exc
                 self.vehicles[spec.sysid] = v
                 self.endpoints[spec.sysid] = ep
                 self.sel.register(ep.sock, selectors.EVENT_READ, ep)

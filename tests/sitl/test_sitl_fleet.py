@@ -264,3 +264,15 @@ def test_main_in_process_smoke(tmp_path, capsys):
     assert re.search(r"stopped \(done\): 3\.\d s simulated", out), out
     assert rrd.stat().st_size > 1000
     assert _ports_free(base, 2)
+
+
+def test_a_busy_port_is_a_clear_error(run_sitl):
+    base = free_port(2)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", base + 1))
+        proc = subprocess.run([*CMD, "--drones", "2", "--base-port", str(base)], capture_output=True, text=True,
+                              timeout=60)
+    assert proc.returncode == 2
+    assert f"cannot listen on udp 127.0.0.1:{base + 1}" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert _ports_free(base, 2)
