@@ -42,9 +42,9 @@ class _W:
 class Rig:
     """One vehicle in a World and a GCS socket streaming setpoints at 20 Hz."""
 
-    def __init__(self, wind_m_s: float, port: int, control_hz: float = 100.0) -> None:
+    def __init__(self, wind_m_s: float, port: int, control_hz: float = 100.0, gps_noise_m: float = 0.0) -> None:
         cfg = dataclasses.replace(VehicleConfig(), wind_speed_m_s=wind_m_s, wind_dir_deg=270.0,
-                                  turbulence_severity=TURBULENCE if wind_m_s > 0 else 0)
+                                  turbulence_severity=TURBULENCE if wind_m_s > 0 else 0, gps_noise_m=gps_noise_m)
         self.world = World([VehicleSpec(0, 1, port, (0.0, 0.0))], vehicle_cfg=cfg,
                            sim=dataclasses.replace(SimConfig(), control_hz=control_hz))
         self.v = self.world.vehicles[1]
@@ -137,13 +137,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--png", type=Path, help="write step/ramp/hover plots here")
     ap.add_argument("--control-hz", type=float, default=100.0, help="flight-controller rate (JSBSim: 100 Hz)")
+    ap.add_argument("--gps-noise", type=float, default=0.0, help="GPS noise, 1 sigma metres (0: perfect estimate)")
     args = ap.parse_args(argv)
     results, traces = {}, {}
     for wind in (0.0, 5.0):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
-        rig = Rig(wind, port, args.control_hz)
+        rig = Rig(wind, port, args.control_hz, args.gps_noise)
         try:
             rig.takeoff()
             r1, s_rows = step_test(rig)
@@ -154,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         results[wind] = {**r1, **r2, **r3}
         traces[wind] = (s_rows, r_rows, h_rows)
     keys = list(results[0.0])
-    print(f"controller {args.control_hz:g} Hz, JSBSim 100 Hz")
+    print(f"controller {args.control_hz:g} Hz, JSBSim 100 Hz, GPS noise {args.gps_noise:g} m")
     print(f"{'metric':<22}{'no wind':>12}{'5 m/s wind':>14}")
     for k in keys:
         print(f"{k:<22}{results[0.0][k]:>12.3f}{results[5.0][k]:>14.3f}")

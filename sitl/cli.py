@@ -49,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
     p.add_argument("--turbulence", type=int, default=v.turbulence_severity,
                    help="Dryden turbulence severity 0..7 (scaled by --wind; 0 = off)")
+    p.add_argument("--gps-noise", type=float, default=v.gps_noise_m,
+                   help="GPS position noise, 1 sigma metres (0 = a perfect estimate)")
     p.add_argument("--control-hz", type=float, default=s.control_hz, choices=(25.0, 50.0, 100.0),
                    help=f"flight-controller rate; JSBSim runs at {s.physics_hz:g} Hz (50 saves CPU for big fleets)")
     p.add_argument("--duration", type=float, default=f.duration_s,
@@ -79,7 +81,10 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
         raise ConfigError("--telemetry-hz must be 1..50")
     drones = args.drones
     vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=args.telemetry_hz, wind_speed_m_s=args.wind,
-                               wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence)
+                               wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence,
+                               gps_noise_m=args.gps_noise)
+    if not 0.0 <= args.gps_noise <= 20.0:
+        raise ConfigError("--gps-noise must be 0..20 m")
     if not 0 <= args.turbulence <= 7:
         raise ConfigError("--turbulence must be 0..7")
     cfg = FleetConfig(drones=drones, base_port=args.base_port, host=args.host, speedup=args.speedup,

@@ -92,6 +92,8 @@ class VehicleConfig:
     #: JSBSim MIL-F-8785C Dryden turbulence scaled by wind_speed_m_s: 0 off, 1..7 severity
     #: (probability-of-exceedance index; 3 is "light to moderate")
     turbulence_severity: int = 0
+    #: GPS position noise, 1 sigma, metres (Gauss-Markov, 2 s correlation; vertical half); 0 = perfect
+    gps_noise_m: float = 0.0
     #: telemetry (LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE) rate, Hz
     telemetry_hz: float = 10.0
     airframe: AirframeConfig = field(default_factory=AirframeConfig)

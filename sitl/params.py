@@ -31,6 +31,7 @@ PARAMS: dict[str, tuple[str, float]] = {
     "SIM_WIND_SPD": ("wind_speed_m_s", 1.0),
     "SIM_WIND_DIR": ("wind_dir_deg", 1.0),
     "SIM_WIND_TURB": ("turbulence_severity", 1.0),
+    "SIM_GPS_NOISE": ("gps_noise_m", 1.0),
     "SR0_POSITION": ("telemetry_hz", 1.0),
 }
 

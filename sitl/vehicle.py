@@ -7,6 +7,7 @@ Local frame: NED metres relative to the vehicle's own home (where it booted), as
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -99,14 +100,17 @@ class Vehicle:
         self.events = Events()
         self._turbulence = 0
         self._slow_dt = 0.0
+        self._gps_noise = (0.0, 0.0, 0.0)
+        self._rng = random.Random(sysid)  # deterministic per vehicle
         self.apply_wind()
 
     # ------------------------------------------------------------------ state
     def est_pos_ned_m(self) -> tuple[float, float, float]:
-        """Estimated position (true + any GPS glitch), local NED relative to home."""
+        """Estimated position (true + GPS noise + any GPS glitch), local NED relative to home."""
         p = self.dyn.state.pos_ned_m
         o = self.faults.gps_offset_ned_m
-        return (p[0] - self.home_ne_m[0] + o[0], p[1] - self.home_ne_m[1] + o[1], p[2] + o[2])
+        w = self._gps_noise
+        return (p[0] - self.home_ne_m[0] + o[0] + w[0], p[1] - self.home_ne_m[1] + o[1] + w[1], p[2] + o[2] + w[2])
 
     def true_pos_ned_m(self) -> tuple[float, float, float]:
         """True position in the local frame (home-relative NED)."""
@@ -310,6 +314,8 @@ class Vehicle:
         if self._slow_dt >= SLOW_PERIOD_S - 1e-9:
             slow_dt, self._slow_dt = self._slow_dt, 0.0
             self._battery(slow_dt)
+            if self.cfg.gps_noise_m > 0.0 or self._gps_noise != (0.0, 0.0, 0.0):
+                self._update_gps_noise(slow_dt)
             self._crash_check(slow_dt)
             if self.armed and self.is_flying():
                 self._failsafes()
@@ -368,6 +374,15 @@ class Vehicle:
         if self.rtl_stage == 1 and math.hypot(pos[0], pos[1]) < 0.5:
             self.rtl_stage = 2
             self.target = Target(pos_ned_m=(0.0, 0.0, pos[2]))
+
+    def _update_gps_noise(self, dt: float) -> None:
+        # first-order Gauss-Markov (2 s correlation), 1 sigma = SIM_GPS_NOISE horizontally, half vertically
+        sigma = self.cfg.gps_noise_m
+        a = math.exp(-dt / 2.0)
+        k = sigma * math.sqrt(1.0 - a * a)
+        g = self._rng.gauss
+        n = self._gps_noise
+        self._gps_noise = (a * n[0] + k * g(0.0, 1.0), a * n[1] + k * g(0.0, 1.0), a * n[2] + 0.5 * k * g(0.0, 1.0))
 
     def _battery(self, dt: float) -> None:
         # ideal rotor power T^1.5 / sqrt(2 rho A), 9.5" props; figure of merit x motor efficiency 0.48

@@ -148,3 +148,22 @@ def test_software_crash_of_one_vehicle_spares_the_others(world_factory, make_gcs
     assert 2 in world.failed and "SimulatedCrash" in world.failed[2]
     assert set(world.vehicles) == {1, 3}
     assert gcs.of_type("HEARTBEAT")  # vehicle 3 still talks
+
+
+def test_gps_noise_makes_the_true_position_wander(world_factory, make_gcs):
+    import dataclasses
+    import statistics
+
+    from sitl.config import VehicleConfig
+
+    world, port = world_factory(1, vehicle_cfg=dataclasses.replace(VehicleConfig(), gps_noise_m=0.5))
+    gcs = make_gcs(port)
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    north = []
+    fly(world, gcs, 20.0, each=lambda: (gcs.mav.set_position_target_local_ned_send(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_ONLY, 0.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0),
+        north.append(v.true_pos_ned_m()[0])))
+    # the controller holds the noisy estimate, so the airframe wanders by about the noise
+    assert 0.15 < statistics.pstdev(north) < 1.0
+    assert abs(statistics.fmean(north)) < 0.6
