@@ -58,6 +58,8 @@ class CascadeController:
         self.i_xy = [0.0, 0.0]
         self.i_z = 0.0
         self.yaw_hold_rad: float | None = None
+        #: last collective thrust command, newtons (the land detector watches it)
+        self.thrust_n = self.af.mass_kg * self.gravity
 
     def update(
         self,
@@ -147,6 +149,7 @@ class CascadeController:
         tn = af.izz_kg_m2 * g.rate_p * 0.5 * (r_sp - rates[2])
         tilt_cos = max(math.cos(roll) * math.cos(pitch), 0.5)
         thrust = af.mass_kg * lift / tilt_cos
+        self.thrust_n = thrust
         return mix_quad_x(thrust, tl, tm, tn, af)
 
 

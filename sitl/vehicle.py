@@ -354,8 +354,10 @@ class Vehicle:
             xy = self.target.pos_ned_m or pos
             # hold x/y, descend at `speed` (z error kept at zero: pure velocity control on z)
             self.target = Target(pos_ned_m=(xy[0], xy[1], pos[2]), vel_ned_m_s=(0.0, 0.0, speed))
-            # landed: pressed onto the ground, not moving, for a second
-            if -pos[2] < 0.3 and abs(vz) < 0.15:
+            # landed (as ArduPilot's land detector): low, not moving although the controller asks to
+            # descend, so its thrust has wound down below 80 % of the weight, for a second
+            weight_n = cfg.airframe.mass_kg * self.dyn.gravity_m_s2
+            if -pos[2] < 2.0 and abs(vz) < 0.15 and self.ctrl.thrust_n < 0.8 * weight_n:
                 self.landed_for_s += dt
             else:
                 self.landed_for_s = 0.0

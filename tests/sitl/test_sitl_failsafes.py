@@ -167,3 +167,7 @@ def test_gps_noise_makes_the_true_position_wander(world_factory, make_gcs):
     # the controller holds the noisy estimate, so the airframe wanders by about the noise
     assert 0.15 < statistics.pstdev(north) < 1.0
     assert abs(statistics.fmean(north)) < 0.6
+    # the land detector watches thrust and vertical speed, not the noisy altitude
+    gcs.command(mavlink.MAV_CMD_NAV_LAND)
+    fly(world, gcs, 16.0)
+    assert not v.armed and not v.crashed and v.dyn.state.agl_m < 0.11
