@@ -39,9 +39,9 @@ def grid_show(n: int, move_m: float = 5.0) -> Show:
         home = np.array([east, north, 0.0])
         up = home + [0, 0, 6.0 + 3.5 * (((i // cols) + (i % cols)) % 2)]
         out = up + [0, move_m, 0]
-        t = np.array([0.0, 6.0, 12.0, 14.0, 20.0, 26.0])
+        t = np.array([0.0, 8.0, 14.0, 16.0, 22.0, 30.0])  # vertical peak 1.78 m/s (envelope 2)
         pos = np.array([home, up, out, out, up, home])
-        lights = LightProgram(np.array([0.0, 6.0, 14.0]), np.array([[0, 0, 255], [255, 0, 0], [0, 255, 0]]),
+        lights = LightProgram(np.array([0.0, 8.0, 16.0]), np.array([[0, 0, 255], [255, 0, 0], [0, 255, 0]]),
                               np.array([False, True, False]))
         drones.append(Drone(i, (east, north, 0.0), Trajectory(t, pos, np.zeros((6, 3))), lights))
     return Show(tuple(drones), title=f"bench grid {n}")
