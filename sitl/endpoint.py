@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import socket
 import time
 from collections.abc import Callable
@@ -87,7 +88,7 @@ class _Out:
         data = b"".join(self.pending)
         self.pending.clear()
         self.size = 0
-        if ep.link_down:
+        if ep.link_down or (ep.loss_rate > 0.0 and ep._loss_rng.random() < ep.loss_rate):
             return
         for peer in ep.peers:
             try:
@@ -109,6 +110,9 @@ class Endpoint:
         self.peers: list[tuple[str, int]] = []
         self._peer_seen: dict[tuple[str, int], float] = {}
         self.link_down = False
+        #: probability of dropping each datagram in and out (packet_loss fault); deterministic per vehicle
+        self.loss_rate = 0.0
+        self._loss_rng = random.Random(1000 + vehicle.sysid)
         self.counters = Counters()
         self.out = _Out(self)
         self.mav = mavlink.MAVLink(self.out, srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
@@ -160,7 +164,7 @@ class Endpoint:
             except OSError:
                 return  # e.g. ICMP port unreachable reported on a UDP socket
             self.counters.datagrams += 1
-            if self.link_down:
+            if self.link_down or (self.loss_rate > 0.0 and self._loss_rng.random() < self.loss_rate):
                 self.counters.link_dropped += 1
                 continue
             self._datagram(data, addr)

@@ -15,10 +15,11 @@ from typing import Any
 
 from sitl.errors import FaultSpecError
 
-#: link_loss: the vehicle neither hears nor talks; motor: one rotor stops; gps_glitch: the position
+#: link_loss: the vehicle neither hears nor talks; packet_loss: each datagram in or out is dropped with
+#: probability rate; motor: one rotor stops; gps_glitch: the position
 #: estimate jumps by offset_m; gust: a 1-cos wind gust of gust_m_s; crash: the vehicle's simulation
 #: raises (a software crash), to show that the others fly on
-KINDS = ("link_loss", "motor", "gps_glitch", "gust", "crash")
+KINDS = ("link_loss", "packet_loss", "motor", "gps_glitch", "gust", "crash")
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,8 @@ class Fault:
     offset_m: tuple[float, float, float] = (5.0, 0.0, 0.0)
     #: gust peak wind, NED m/s (where the air moves to)
     gust_m_s: tuple[float, float, float] = (0.0, 6.0, 0.0)
+    #: packet_loss: probability that a datagram (either way) is dropped
+    rate: float = 0.1
 
 
 _ALIASES = {"at": "at_s", "duration": "duration_s", "t": "at_s"}
@@ -50,7 +53,7 @@ def fault_from_dict(d: dict[str, Any]) -> Fault:
     if kind not in KINDS:
         raise FaultSpecError(f"unknown fault kind {kind!r}; choose from {', '.join(KINDS)}")
     fault = Fault(kind=kind)
-    known = {"sysid", "at_s", "duration_s", "motor", "offset_m", "gust_m_s"}
+    known = {"sysid", "at_s", "duration_s", "motor", "offset_m", "gust_m_s", "rate"}
     for key, value in d.items():
         if key not in known:
             raise FaultSpecError(f"fault {kind}: unknown field {key!r}")
@@ -69,6 +72,8 @@ def fault_from_dict(d: dict[str, Any]) -> Fault:
                 value = float(value)
                 if not math.isfinite(value) or value < 0:
                     raise ValueError("must be a finite number >= 0")
+                if key == "rate" and value > 1:
+                    raise ValueError("rate is a probability, 0..1")
         except (TypeError, ValueError) as exc:
             raise FaultSpecError(f"fault {kind}: bad {key}={value!r} ({exc})") from exc
         fault = replace(fault, **{key: value})

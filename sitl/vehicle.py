@@ -44,6 +44,8 @@ FORCE_MAGIC = 21196.0
 IDLE_FRACTION = 0.05
 #: battery, crash and failsafe checks run this often, seconds
 SLOW_PERIOD_S = 0.1
+#: a failing pre-arm check is repeated as STATUSTEXT this often while disarmed, seconds
+PREARM_REPEAT_S = 30.0
 
 
 @dataclass
@@ -101,6 +103,7 @@ class Vehicle:
         self._turbulence = 0
         self._slow_dt = 0.0
         self._gps_noise = (0.0, 0.0, 0.0)
+        self._next_prearm_text_s = PREARM_REPEAT_S
         self._rng = random.Random(sysid)  # deterministic per vehicle
         self.apply_wind()
 
@@ -142,6 +145,8 @@ class Vehicle:
         self.cfg = cfg
         self.ctrl.cfg = cfg
         self.ctrl.speed_xy_limit_m_s = cfg.max_speed_xy_m_s
+        # WPNAV_SPEED_UP / _DN apply at once (WPNAV_SPEED_DN is read by the controller from cfg)
+        self.ctrl.speed_up_limit_m_s = cfg.takeoff_speed_m_s if self.phase == Phase.TAKEOFF else cfg.max_speed_up_m_s
         self.apply_wind()
 
     def apply_wind(self) -> None:
@@ -319,6 +324,12 @@ class Vehicle:
             self._crash_check(slow_dt)
             if self.armed and self.is_flying():
                 self._failsafes()
+            elif not self.armed and self.time_s >= self._next_prearm_text_s:
+                # as ArduPilot: a failing pre-arm check is said every 30 s while disarmed
+                self._next_prearm_text_s = self.time_s + PREARM_REPEAT_S
+                reason = self.prearm_failure()
+                if reason:
+                    self.events.say(4, reason)
 
     def _mode_logic(self, dt: float) -> None:
         cfg = self.cfg
@@ -357,7 +368,7 @@ class Vehicle:
             # landed (as ArduPilot's land detector): low, not moving although the controller asks to
             # descend, so its thrust has wound down below 80 % of the weight, for a second
             weight_n = cfg.airframe.mass_kg * self.dyn.gravity_m_s2
-            if -pos[2] < 2.0 and abs(vz) < 0.15 and self.ctrl.thrust_n < 0.8 * weight_n:
+            if -pos[2] < 2.0 and abs(vz) < 0.3 and self.ctrl.thrust_n < 0.8 * weight_n:
                 self.landed_for_s += dt
             else:
                 self.landed_for_s = 0.0

@@ -191,6 +191,8 @@ class World:
             return
         if f.kind == "link_loss":
             ep.link_down = True
+        elif f.kind == "packet_loss":
+            ep.loss_rate = f.rate
         elif f.kind == "motor":
             v.dyn.rotor_health[f.motor] = 0.0
         elif f.kind == "gps_glitch":
@@ -203,6 +205,8 @@ class World:
         kind = a.fault.kind
         if kind == "link_loss":
             self.endpoints[a.sysid].link_down = False
+        elif kind == "packet_loss":
+            self.endpoints[a.sysid].loss_rate = 0.0
         elif kind == "motor":
             v.dyn.rotor_health[a.fault.motor] = 1.0
         elif kind == "gps_glitch":

@@ -171,3 +171,40 @@ def test_gps_noise_makes_the_true_position_wander(world_factory, make_gcs):
     gcs.command(mavlink.MAV_CMD_NAV_LAND)
     fly(world, gcs, 16.0)
     assert not v.armed and not v.crashed and v.dyn.state.agl_m < 0.11
+
+
+def test_packet_loss_fault_drops_about_its_rate(one):
+    world, gcs = one
+    fly(world, gcs, 1.0)
+    gcs.log.clear()
+    world.inject(Fault("packet_loss", sysid=1, duration_s=20.0, rate=0.5))
+    fly(world, gcs, 20.0, each=gcs.hello)
+    got = len(gcs.of_type("LOCAL_POSITION_NED"))  # 200 sent in 20 s at 10 Hz
+    assert 60 < got < 140, got
+    c = world.endpoints[1].counters
+    assert 60 < c.link_dropped < 140, c.link_dropped  # ~half of the 200 heartbeats we sent
+    gcs.log.clear()
+    fly(world, gcs, 5.0, each=gcs.hello)  # over: nothing lost
+    assert len(gcs.of_type("LOCAL_POSITION_NED")) >= 48
+
+
+def test_prearm_failure_is_repeated_every_30_s(one):
+    world, gcs = one
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 9)  # LAND is not armable
+    gcs.log.clear()
+    fly(world, gcs, 65.0, each=gcs.hello, chunk_s=0.5)
+    said = [m for m in gcs.of_type("STATUSTEXT") if m.text == "PreArm: Mode LAND not armable"]
+    assert len(said) == 2  # at 30 s and 60 s, without any arming attempt
+
+
+def test_vertical_speed_params_apply_in_guided(one):
+    world, gcs = one
+    for name, value in ((b"WPNAV_SPEED_UP", 400.0), (b"WPNAV_SPEED_DN", 250.0)):
+        gcs.mav.param_set_send(1, 1, name, value, mavlink.MAV_PARAM_TYPE_REAL32)
+    airborne(world, gcs, 3.0)
+    _stream(world, gcs, 8.0, (0.0, 0.0, -25.0))
+    up = max(-m.vz for m in gcs.of_type("LOCAL_POSITION_NED"))
+    _stream(world, gcs, 8.0, (0.0, 0.0, -5.0))
+    down = max(m.vz for m in gcs.of_type("LOCAL_POSITION_NED"))
+    # the new limits (defaults 2.5 up, 1.5 down) are flown, with the controller's ~10 % overshoot
+    assert 3.7 < up < 4.4 and 2.3 < down < 2.9, (up, down)
