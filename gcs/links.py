@@ -314,7 +314,7 @@ class LinkConfig:
     """Timing of the links and commands (wall-clock seconds)."""
 
     ack_timeout_s: float = 1.0
-    """Wait this long (wall seconds; divided by the speed-up of a sped-up fleet) for a COMMAND_ACK before sending again."""
+    """Wait this long (wall seconds; divided by the speed-up of a sped-up fleet, down to 0.2 s) for a COMMAND_ACK before sending again."""
     retries: int = 3
     """Sends of a command after the first before giving up."""
     heartbeat_period_s: float = 1.0

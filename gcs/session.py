@@ -51,7 +51,9 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
     """
     if flight_cfg.speedup > 1.0:
         # a sped-up fleet's own timers (DISARM_DELAY, setpoint timeouts) run faster: so must our retries
-        link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=link_cfg.ack_timeout_s / flight_cfg.speedup)
+        # (but not below 0.2 s of wall time: a busy CPU answers late, and every retry costs a datagram)
+        ack = max(link_cfg.ack_timeout_s / flight_cfg.speedup, min(link_cfg.ack_timeout_s, 0.2))
+        link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=ack)
     with Fleet(addresses, signing_key, link_cfg) as fleet:
         for name, value in params or []:
             failed = fleet.set_param(name, value)

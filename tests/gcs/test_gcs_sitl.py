@@ -128,7 +128,7 @@ def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN
     assert report["led_timing"]["keyframes"] == 6 and report["led_timing"]["missed"] == 0
     assert report["led_timing"]["max_abs_s"] < 0.25
     assert report["loop"]["rate_hz_show"] > 9.0
-    assert not [e for e in report["events"] if e["kind"] not in ("landed",)]
+    assert not [e for e in report["events"] if e["kind"] not in ("landed", "retry")], report["events"]
     assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
 
 
