@@ -276,6 +276,11 @@ class Endpoint:
     def send_heartbeat(self) -> None:
         """HEARTBEAT as ArduPilot Copter: quadrotor, custom mode = Copter mode number."""
         self._expire_peers()
+        sg = self.mav.signing
+        if sg.sign_outgoing:
+            # pymavlink only counts up by one per frame: keep the signing clock on wall time (10 us units),
+            # or a GCS that (re)starts later would refuse our "old" stream
+            sg.timestamp = max(sg.timestamp, int((time.time() - SIGNING_EPOCH_S) * 1e5))
         v = self.vehicle
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER, Mode.BRAKE):

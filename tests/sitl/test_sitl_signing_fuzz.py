@@ -137,3 +137,4 @@ def test_fuzzed_vehicle_still_flies_and_reports_the_garbage(fuzz_world):
     sys_status = gcs.last("SYS_STATUS")
     assert sys_status.errors_comm == min(c.bad + c.unknown, 65535) > 0  # reported over MAVLink too
     assert world.vehicles[1].cfg.max_speed_xy_m_s == 10.0  # the NaN PARAM_SET was refused
+
