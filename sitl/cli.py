@@ -111,6 +111,8 @@ class _FaultFile:
 
         if self.path is None or not self.path.exists():
             return []
+        if self.path.stat().st_size < self.offset:
+            self.offset = 0  # the file was rewritten: read it again from the start
         with open(self.path, encoding="utf-8") as fh:
             fh.seek(self.offset)
             text = fh.read()
