@@ -15,6 +15,7 @@ from sitl.errors import ConfigError
 
 
 def _parser() -> argparse.ArgumentParser:
+    from sitl.faults import KINDS
     from sitl.fleet import FleetConfig
 
     f, v, o, s = FleetConfig(), VehicleConfig(), Origin(), SimConfig()
@@ -41,8 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", type=Path, help="record true state and light colours to this .rrd file")
     p.add_argument("--faults", type=Path, help="fault file, one JSON object or spec per line; read as it grows")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
-                   help="a fault, e.g. link_loss:sysid=2,at=10,duration=5 (repeatable; kinds: link_loss, "
-                   "motor, gps_glitch, gust, crash)")
+                   help=f"a fault, e.g. link_loss:sysid=2,at=10,duration=5 (repeatable; kinds: {', '.join(KINDS)})")
     p.add_argument("--telemetry-hz", type=float, default=v.telemetry_hz,
                    help="LOCAL_POSITION_NED / GLOBAL_POSITION_INT / ATTITUDE rate")
     p.add_argument("--wind", type=float, default=v.wind_speed_m_s, help="steady wind speed, m/s")
