@@ -46,37 +46,52 @@ def shape_main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def search_progress(word: str, rgb: tuple[int, int, int], image_size: int, bar, recorder=None):
+    """Per-iteration callback of a word's search: advance the progress ``bar`` and, given a
+    :class:`shows.review.ShowRecorder`, log the best image and the best/mean scores to Rerun."""
+    from planner.render import render_formation
+
+    def progress(record) -> None:
+        bar.update(1)
+        bar.set_postfix(best=f"{record.best:.4f}", mean=f"{record.mean:.4f}")
+        if recorder is None:
+            return
+        img = render_formation(record.best_points, record.best_alpha, rgb, image_size, one_polygon=True)
+        recorder.log_at(f"plan/{word}/iteration", "iteration", record.iteration, lambda rr: rr.Image(img))
+        recorder.log_at(f"plan/{word}/score/best", "iteration", record.iteration, lambda rr: rr.Scalars(record.best))
+        recorder.log_at(f"plan/{word}/score/mean", "iteration", record.iteration, lambda rr: rr.Scalars(record.mean))
+
+    return progress
+
+
 def _run_shape(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from planner.colours import COLOURS
     from planner.figures import shape_row_png
     from planner.fileio import atomic_write_bytes, atomic_write_json
-    from planner.recording import SearchRecorder
-    from planner.render import render_formation
     from planner.scorers import create_scorer
     from planner.shape import normalise_word, pick_colour, search_config_from_args, search_shape_outcome
+    from shows.review import ShowRecorder
 
     word = normalise_word(args.word)
     cfg = search_config_from_args(args)
     scorer = create_scorer(args.scorer)
-    recorder = SearchRecorder(args.rerun) if args.rerun else None
+    recorder = None
+    if args.rerun:
+        args.rerun.parent.mkdir(parents=True, exist_ok=True)
+        recorder = ShowRecorder.to_file(str(args.rerun), "clipswarm-shape")
     colour = pick_colour(scorer, word)
     bar = tqdm(total=cfg.iterations, desc=word, unit="it", disable=args.no_progress, file=sys.stderr)
-
-    def progress(record) -> None:
-        bar.update(1)
-        bar.set_postfix(best=f"{record.best:.4f}", mean=f"{record.mean:.4f}")
-        if recorder is not None:
-            image = render_formation(record.best_points, record.best_alpha, COLOURS[colour], scorer.image_size, one_polygon=True)
-            recorder.log_iteration(word, record.iteration, image, record.best, record.mean)
-
+    progress = search_progress(word, COLOURS[colour], scorer.image_size, bar, recorder)
     try:
         result, outcome = search_shape_outcome(word, scorer, cfg, args.seed, progress, colour=colour)
     finally:
         bar.close()
     if recorder is not None:
-        recorder.log_points(word, cfg.iterations, result.points, result.colour_rgb)
+        pts = result.points * [1, -1]
+        recorder.log_at(f"plan/{word}/drones", "iteration", cfg.iterations,
+                        lambda rr: rr.Points2D(pts, colors=[result.colour_rgb], radii=0.012))
         recorder.close()
     stem = word.replace(" ", "_").replace("/", "_")
     atomic_write_json(args.out / f"{stem}.json", result.to_json())

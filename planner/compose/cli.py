@@ -63,9 +63,9 @@ def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
 def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
     from tqdm import tqdm
 
+    from planner.cli import search_progress
     from planner.colours import COLOURS
     from planner.fileio import atomic_write_json
-    from planner.render import render_formation
     from planner.scorers import create_scorer
     from planner.shape import (
         ShapeResult,
@@ -90,14 +90,7 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
         colour = pick_colour(scorer, word)
         bar = tqdm(total=cfg.iterations, desc=word, unit="it", disable=args.no_progress, file=sys.stderr)
 
-        def progress(record, word=word, bar=bar, rgb=COLOURS[colour], size=scorer.image_size) -> None:
-            bar.update(1)
-            bar.set_postfix(best=f"{record.best:.4f}")
-            if recorder is not None:
-                img = render_formation(record.best_points, record.best_alpha, rgb, size, one_polygon=True)
-                recorder.log_at(f"plan/{word}/iteration", "iteration", record.iteration, lambda rr: rr.Image(img))
-                recorder.log_at(f"plan/{word}/score/best", "iteration", record.iteration,
-                                lambda rr: rr.Scalars(record.best))
+        progress = search_progress(word, COLOURS[colour], scorer.image_size, bar, recorder)
 
         try:
             result, _ = search_shape_outcome(word, scorer, cfg, args.seed, progress, colour=colour)
