@@ -13,6 +13,8 @@ Other packages add prefixes with :func:`register_scorer` (the embedded model doe
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import socket
 import urllib.parse
@@ -26,24 +28,49 @@ import numpy as np
 from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
 
 ScorerFactory = Callable[[str], "Scorer"]
+#: fingerprint(rest_of_spec) -> the files whose content defines the scorer's weights.
+WeightFiles = Callable[[str], list[Path]]
 
-_REGISTRY: dict[str, tuple[ScorerFactory, str]] = {}
+_REGISTRY: dict[str, tuple[ScorerFactory, str, WeightFiles | None]] = {}
 
 
-def register_scorer(prefix: str, factory: ScorerFactory, help_: str = "") -> None:
+def register_scorer(prefix: str, factory: ScorerFactory, help_: str = "", weight_files: WeightFiles | None = None) -> None:
     """Register ``factory(rest_of_spec) -> Scorer`` for specs ``prefix`` or ``prefix:...``.
 
+    ``weight_files(rest)`` names the local files holding the weights, so that results cached for a
+    spec are not reused once its weights change (see :func:`scorer_fingerprint`).
     Raises ``ScorerError`` if the prefix is already taken (duplicates are bugs, never overrides).
     """
     if prefix in _REGISTRY:
         raise ScorerError(f"scorer prefix {prefix!r} is already registered")
-    _REGISTRY[prefix] = (factory, help_)
+    _REGISTRY[prefix] = (factory, help_, weight_files)
+
+
+def scorer_fingerprint(spec: str) -> str:
+    """A string that changes whenever the scorer named by ``spec`` would score differently:
+    the spec plus a digest of its local weight files (without building the model)."""
+    _load_plugins()
+    prefix, _, rest = spec.partition(":")
+    entry = _REGISTRY.get(prefix)
+    files = entry[2](rest) if entry is not None and entry[2] is not None else []
+    digests = [_file_digest(str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
+    return spec if not digests else f"{spec}#{'+'.join(digests)}"
+
+
+@functools.cache
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    """First 16 hex digits of the SHA-256 of a file (cached per size and modification time)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
 
 
 def list_scorers() -> dict[str, str]:
     """Registered scorer prefixes and their one-line help."""
     _load_plugins()
-    return {prefix: help_ for prefix, (_, help_) in _REGISTRY.items()}
+    return {prefix: entry[1] for prefix, entry in _REGISTRY.items()}
 
 
 def create_scorer(spec: str, device: str | None = None) -> Scorer:
@@ -236,4 +263,16 @@ def _openclip_factory(rest: str) -> Scorer:
     return scorer_from_open_clip(spec_id, arch, None if pretrained == "random" else pretrained)
 
 
-register_scorer("openclip", _openclip_factory, "any open_clip model: openclip:ARCH/TAG|PATH|random or openclip:local-dir:DIR")
+def _openclip_weight_files(rest: str) -> list[Path]:
+    """Local weight files of an ``openclip:`` spec (none for a pretrained tag: its name pins it)."""
+    if rest.startswith("local-dir:"):
+        return sorted(Path(rest.removeprefix("local-dir:")).glob("open_clip_*"))
+    return [Path(rest.partition("/")[2])]
+
+
+register_scorer(
+    "openclip",
+    _openclip_factory,
+    "any open_clip model: openclip:ARCH/TAG|PATH|random or openclip:local-dir:DIR",
+    _openclip_weight_files,
+)

@@ -55,8 +55,11 @@ def build_plan_parser() -> argparse.ArgumentParser:
 
 
 def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
-    """Hex digest identifying one search (word, scorer, seed, settings)."""
-    blob = json.dumps({"word": word, "scorer": scorer_spec, "seed": seed, "settings": settings}, sort_keys=True)
+    """Hex digest identifying one search (word, scorer and its weights, seed, settings)."""
+    from planner.scorers import scorer_fingerprint
+
+    scorer = scorer_fingerprint(scorer_spec)
+    blob = json.dumps({"word": word, "scorer": scorer, "seed": seed, "settings": settings}, sort_keys=True)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:20]
 
 

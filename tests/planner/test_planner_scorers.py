@@ -106,3 +106,21 @@ def test_overlapped_rendering_gives_the_same_scores(tiny) -> None:
         tiny.batch_size = old
     assert serial.shape == (23,)
     np.testing.assert_allclose(serial, overlapped, atol=1e-6)
+
+
+def test_fingerprint_follows_the_weights(tiny_model_dir: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from planner.scorers import scorer_fingerprint
+
+    copy = tmp_path / "model"
+    shutil.copytree(tiny_model_dir, copy)
+    spec = f"openclip:local-dir:{copy}"
+    before = scorer_fingerprint(spec)
+    assert before.startswith(spec + "#") and before == scorer_fingerprint(spec)
+    weights = copy / "open_clip_pytorch_model.bin"
+    data = bytearray(weights.read_bytes())
+    data[-1] ^= 0xFF
+    weights.write_bytes(bytes(data))
+    assert scorer_fingerprint(spec) != before
+    assert scorer_fingerprint("openclip:ViT-B-32/openai") == "openclip:ViT-B-32/openai"
