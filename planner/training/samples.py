@@ -125,6 +125,32 @@ def masks_for(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> 
     return np.stack(masks), np.asarray(kinds, dtype=np.int8)
 
 
+def near_misses(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> np.ndarray:
+    """Formations that are *not* the object, (K, S, S) bool: hard negatives for the contrastive loss.
+
+    The convex hull of 30 robots on the outline (only for clearly concave objects, solidity < 0.85:
+    a heart without its notch is a blob) and the outline with 50-80 % of the robots thrown off it (σ = 0.2)
+    (drawn at α_f).
+    """
+    from shapely.geometry import Polygon
+
+    s = cfg.image_px
+    placed = place(ring, rng, cfg)
+    pts = resample_closed(placed, 30, start=int(rng.integers(len(placed))))
+    out_pts, out_alpha = [], []
+    poly = Polygon(ring)
+    if poly.is_valid and poly.area < 0.85 * poly.convex_hull.area:
+        out_pts.append(pts)
+        out_alpha.append(0.0)
+    broken = pts.copy()
+    moved = rng.random(len(broken)) < rng.uniform(0.5, 0.8)
+    broken[moved] = np.clip(broken[moved] + rng.normal(0.0, 0.2, size=(int(moved.sum()), 2)), 0.0, 1.0)
+    out_pts.append(broken)
+    out_alpha.append(alpha_limit(broken))
+    imgs = render_formations(np.stack(out_pts), np.asarray(out_alpha), (0, 0, 0), s)
+    return imgs[..., 0] < 128
+
+
 def colourise(masks: np.ndarray, rgb: np.ndarray, rng: np.random.Generator, jitter: int = 10) -> np.ndarray:
     """Masks (B, S, S) bool and fill colours (B, 3) uint8 -> images (B, S, S, 3) uint8 on white."""
     rgb = rgb.astype(np.int16) + rng.integers(-jitter, jitter + 1, size=rgb.shape)

@@ -24,7 +24,7 @@ import numpy as np
 from planner.colours import COLOUR_NAMES, COLOURS
 from planner.training.dataset import SilhouetteDataset
 from planner.training.names import caption_words
-from planner.training.samples import KINDS, SampleConfig, colourise, masks_for
+from planner.training.samples import KINDS, SampleConfig, colourise, masks_for, near_misses
 
 COLOUR_TEMPLATES: tuple[str, ...] = (
     "A {c} {w} shape",
@@ -41,6 +41,8 @@ SOLID_TEMPLATES: tuple[str, ...] = ("{c}", "the colour {c}", "a {c} image", "{c}
 JUNK_CAPTIONS: tuple[str, ...] = (
     "a random shape", "an abstract shape", "a blob", "a shapeless blob", "random points", "a polygon",
     "an irregular shape", "a random polygon", "a scribble", "an abstract blob", "broken pieces", "a random blob",
+    "a formless shape", "a messy shape", "an unknown shape", "nothing", "a random formation", "a distorted shape",
+    "a jagged blob", "a lump", "a splotch", "an odd shape",
 )
 PALETTE = np.asarray([COLOURS[c] for c in COLOUR_NAMES], dtype=np.uint8)
 ZOOM = KINDS.index("zoom")
@@ -62,6 +64,8 @@ class TrainConfig:
     p_alt_word: float = 0.25
     solids_per_batch: int = 4
     junk_per_batch: int = 8
+    #: Near misses per batch: convex hulls of concave objects and broken outlines (``samples.near_misses``).
+    near_miss_per_batch: int = 8
 
 
 @dataclass
@@ -79,12 +83,18 @@ class MaskPool:
         return np.unpackbits(self.bits[rows], axis=1)[:, : s * s].reshape(-1, s, s).astype(bool)
 
 
-def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, seed: int) -> MaskPool:
-    """Render every variant of the given silhouettes (see :mod:`planner.training.samples`)."""
-    rng = np.random.default_rng(seed)
+def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, seed: int,
+               near_miss: bool = False) -> MaskPool:
+    """Render every variant of the given silhouettes (see :mod:`planner.training.samples`),
+    or, with ``near_miss``, their near misses (kind -1)."""
+    rng = np.random.default_rng(seed + 1 if near_miss else seed)
     bits, icon, kind = [], [], []
     for i in indices:
-        masks, kinds = masks_for(ds.rings[i], rng, cfg)
+        if near_miss:
+            masks = near_misses(ds.rings[i], rng, cfg)
+            kinds = np.full(len(masks), -1, dtype=np.int8)
+        else:
+            masks, kinds = masks_for(ds.rings[i], rng, cfg)
         bits.append(np.packbits(masks.reshape(len(masks), -1), axis=1))
         icon.append(np.full(len(masks), i, dtype=np.int64))
         kind.append(kinds)
@@ -92,9 +102,10 @@ def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, se
 
 
 def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.ndarray], words: list[str],
-                   icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator):
+                   icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator,
+                   misses: MaskPool | None = None):
     """One class-unique batch: images (B, S, S, 3) uint8 and captions."""
-    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch
+    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch - cfg.near_miss_per_batch
     chosen = rng.choice(len(words), size=min(n_words, len(words)), replace=False)
     rows, fills, captions = [], [], []
     for wi in chosen:
@@ -122,8 +133,14 @@ def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.
     solid_imgs = np.broadcast_to(PALETTE[solid][:, None, None, :], (len(solid), pool.size_px, pool.size_px, 3))
     captions += [str(rng.choice(SOLID_TEMPLATES)).format(c=COLOUR_NAMES[c]) for c in solid]
     junk = junk_images(cfg.junk_per_batch, pool.size_px, rng)
-    captions += [str(c) for c in rng.choice(JUNK_CAPTIONS, size=cfg.junk_per_batch, replace=False)]
-    return np.concatenate([images, solid_imgs, junk]), captions
+    parts = [images, solid_imgs, junk]
+    n_junk = cfg.junk_per_batch
+    if misses is not None and cfg.near_miss_per_batch:
+        rows_m = rng.integers(len(misses.icon), size=cfg.near_miss_per_batch)
+        parts.append(colourise(misses.masks(rows_m), PALETTE[rng.integers(len(PALETTE), size=len(rows_m))], rng))
+        n_junk += len(rows_m)
+    captions += [str(c) for c in rng.choice(JUNK_CAPTIONS, size=n_junk, replace=False)]
+    return np.concatenate(parts), captions
 
 
 def junk_images(n: int, size_px: int, rng: np.random.Generator, m: int = 30) -> np.ndarray:
@@ -166,6 +183,7 @@ def train(
     t0 = time.time()
     train_idx = ds.indices("train")
     pool = build_pool(ds, train_idx, sample_cfg, cfg.seed)
+    misses = build_pool(ds, train_idx, sample_cfg, cfg.seed, near_miss=True) if cfg.near_miss_per_batch else None
     rows_of = {int(i): np.flatnonzero(pool.icon == i) for i in train_idx}
     words = ds.vocabulary("train")
     icons_of = {w: np.asarray([i for i in train_idx if ds.words[i] == w]) for w in words}
@@ -186,7 +204,7 @@ def train(
         lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) * 0.5 * (1 + math.cos(math.pi * step / cfg.steps))
         for g in opt.param_groups:
             g["lr"] = lr
-        images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng)
+        images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng, misses)
         x = torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
         x = (x - mean_t) / std_t
         out = model(x, tokenizer(captions))

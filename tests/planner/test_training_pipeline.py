@@ -133,7 +133,7 @@ def test_dataset_and_a_few_training_steps(fake_cache: Path, tmp_path: Path) -> N
     assert ds.word_colours["raindrop"] in (COLOUR_NAMES.index("blue"), COLOUR_NAMES.index("cyan"))
     assert ds.stats["near_duplicates_removed"] >= 1  # twemoji's heart is mdi's heart
 
-    tcfg = TrainConfig(steps=12, batch_size=16, solids_per_batch=2, junk_per_batch=2, warmup_steps=2, lr=3e-3)
+    tcfg = TrainConfig(steps=12, batch_size=16, solids_per_batch=2, junk_per_batch=2, near_miss_per_batch=2, warmup_steps=2, lr=3e-3)
     model, history = train(ds, CONFIG_DIR, tcfg, SampleConfig(per_kind=(1, 1, 1, 1, 1)))
     assert history[0]["step"] == 0 and history[-1]["step"] == tcfg.steps - 1
     assert all(np.isfinite(h["loss"]) for h in history)
