@@ -23,8 +23,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rerun", type=Path, help="write planned vs flown trajectories to this .rrd file")
     p.add_argument("--quiet", action="store_true", help="no progress line, events only")
     p.add_argument("--set-param", action="append", default=[], metavar="NAME=VALUE",
-                   help="PARAM_SET on every vehicle before the pre-flight (ArduPilot units), e.g. WPNAV_SPEED_DN=250; "
-                   "repeatable")
+                   help="PARAM_SET on every vehicle before the pre-flight (ArduPilot units), e.g. WPNAV_SPEED_DN=250 "
+                   "(an explicit override: the pre-flight then leaves that parameter alone); repeatable")
     add_options(p, FlightConfig, skip=("speedup", "clock"))
     add_options(p, PreflightConfig)
     add_options(p, LinkConfig)
@@ -82,6 +82,7 @@ def _run(args: argparse.Namespace, addresses: list, key: bytes | None, speedup: 
             args.show_obj, addresses, key, flight_cfg, pre_cfg, link_cfg, Outputs(report, args.rerun),
             on_flight=lambda f: holder.__setitem__("flight", f),
             on_preflight=lambda pre: _say("\n".join(([pre.table()] if not args.quiet else [])
+                                                    + [f"sysid {s}: {k}: {t}" for s, k, t in pre.events]
                                                     + [f"warning: {w}" for w in pre.warnings])),
             on_progress=_progress(args.quiet),
             on_event=lambda e: _say(f"\n[t {e.t_s:7.1f} s] sysid {e.sysid}: {e.kind}: {e.text}"
@@ -190,6 +191,8 @@ def rehearse_main(argv: list[str]) -> int:
         rcfg = build(RehearsalConfig, args)
         if rcfg.speedup <= 0:
             raise ConfigError("--speedup must be > 0")
+        if not 0.0 <= rcfg.loss < 1.0:
+            raise ConfigError(f"--loss must be in [0, 1), got {rcfg.loss:g}")
         faults = read_faults(args.faults) if args.faults else []
     except ConfigError as exc:
         _say(f"clipswarm rehearse: {exc}")
@@ -204,7 +207,8 @@ def rehearse_main(argv: list[str]) -> int:
                 addresses = [("127.0.0.1", rcfg.base_port + i) for i in range(n)]
                 code = _run(args, addresses, key, rcfg.speedup, "vehicle", on_tick=feeder,
                             extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,
-                                                 "wind_m_s": rcfg.wind_m_s, "loss": args.loss}})
+                                                 "wind_m_s": rcfg.wind_m_s, "loss": rcfg.loss,
+                                                 "loss_side": "vehicle (sitl packet_loss fault)"}})
                 sitl_notes = [line for line in sitl.lines if "fault" in line or "ailsafe" in line or "rash" in line]
         except GcsError as exc:
             _say(f"clipswarm rehearse: {exc}")

@@ -10,7 +10,6 @@ and the command. Nothing here blocks except :meth:`Fleet.wait` / :meth:`Fleet.ru
 from __future__ import annotations
 
 import math
-import random
 import re
 import selectors
 import socket
@@ -157,22 +156,10 @@ class Link:
             s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
             s.allow_unsigned_callback = lambda _mav, _msg_id: False
         self.on_ack: Callable[[Link, Any], None] | None = None
-        #: rehearsal link impairment: drop this fraction of datagrams each way (0 = none)
-        self.loss = 0.0
-        self._rng = random.Random(sysid)
-        self.lost_datagrams = 0
-
-    def _drop(self) -> bool:
-        if self.loss > 0.0 and self._rng.random() < self.loss:
-            self.lost_datagrams += 1
-            return True
-        return False
 
     # pymavlink calls write() with every packed frame
     def write(self, buf: bytes) -> None:
         """Send one packed frame (errors such as 'connection refused' are left to the link timeout)."""
-        if self._drop():
-            return
         try:
             self.sock.send(buf)
             self.sent += 1
@@ -197,8 +184,6 @@ class Link:
                 return n
             except OSError:  # ICMP port unreachable: nobody listens there (yet)
                 return n
-            if self._drop():
-                continue
             mav = self.mav
             mav.buf = bytearray()  # a datagram is a unit: a truncated frame must not eat the next one
             mav.buf_index = 0
@@ -321,8 +306,6 @@ class LinkConfig:
     """GCS HEARTBEAT period."""
     telemetry_hz: float = 10.0
     """LOCAL_POSITION_NED rate asked of every vehicle (SET_MESSAGE_INTERVAL)."""
-    loss: float = 0.0
-    """Rehearsal only: drop this fraction of datagrams each way on every link (simulated packet loss)."""
 
 
 class Fleet:
@@ -340,7 +323,6 @@ class Fleet:
             for i, (host, port) in enumerate(addresses):
                 link = Link(i + 1, host, port, signing_key)
                 link.on_ack = self._on_ack
-                link.loss = self.cfg.loss
                 self.links.append(link)
                 self.sel.register(link.sock, selectors.EVENT_READ, link)
         except BaseException:
@@ -462,19 +444,23 @@ class Fleet:
             self.poll(0.02)
         return results
 
-    def set_param(self, name: str, value: float) -> list[int]:
-        """PARAM_SET on every vehicle until its PARAM_VALUE echoes ``value``; returns the sysids that did not."""
+    def set_param(self, name: str, value: float, sysids: Iterable[int] | None = None) -> list[int]:
+        """PARAM_SET on every vehicle (or those of ``sysids``) until its PARAM_VALUE echoes ``value``;
+        returns the sysids that did not."""
         def done(link: Link) -> bool:
             got = link.state.params.get(name)
             return got is not None and abs(got - value) <= 1e-3 * max(1.0, abs(value))
 
+        links = self.links if sysids is None else [self.link(s) for s in sysids]
+        for link in links:
+            link.state.params.pop(name, None)  # only an answer to this PARAM_SET counts
         for _ in range(self.cfg.retries + 1):
-            todo = [link for link in self.links if not done(link)]
+            todo = [link for link in links if not done(link)]
             for link in todo:
                 link.param_set(name, value)
-            if self.wait(lambda: all(done(lk) for lk in self.links), self.cfg.ack_timeout_s):
+            if self.wait(lambda: all(done(lk) for lk in links), self.cfg.ack_timeout_s):
                 return []
-        return [link.sysid for link in self.links if not done(link)]
+        return [link.sysid for link in links if not done(link)]
 
     def read_param(self, name: str) -> dict[int, float]:
         """PARAM_REQUEST_READ on every vehicle; the values that came back within the retries, by sysid."""

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin
-from gcs.links import Fleet
+from gcs.links import Fleet, VehicleState
 from shows.model import Show
 
 
@@ -23,6 +23,10 @@ class PreflightConfig:
     """Remaining battery below this refuses the flight."""
     connect_timeout_s: float = 10.0
     """Wait this long (wall clock) for every vehicle's heartbeat, position and home."""
+    prearm_reason_wait_s: float = 31.0
+    """Wait up to this long (the vehicle's clock) for a non-armable vehicle's PreArm text (said every 30 s)."""
+    raise_speed_params: bool = True
+    """Raise WPNAV_SPEED_UP/DN (PARAM_SET) where below the show's vertical speeds (envelope or need)."""
 
 
 @dataclass
@@ -48,6 +52,8 @@ class PreflightReport:
     origin: str
     #: things an operator should know that do not refuse the flight
     warnings: list[str] = field(default_factory=list)
+    #: what the pre-flight changed, as (sysid, kind, text): the speed parameters it raised
+    events: list[tuple[int, str, str]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -75,6 +81,7 @@ class PreflightReport:
     def to_dict(self) -> dict:
         """JSON-ready form."""
         return {"ok": self.ok, "origin": self.origin, "warnings": self.warnings,
+                "events": [{"sysid": s, "kind": k, "text": t} for s, k, t in self.events],
                 "vehicles": [dict(vars(v)) for v in self.vehicles]}
 
 
@@ -87,9 +94,36 @@ def _ready(fleet: Fleet) -> bool:
     )
 
 
+def prearm_text(st: VehicleState) -> str:
+    """The latest "PreArm: ..." STATUSTEXT the vehicle said ('' if none)."""
+    for _wall, _sev, text in reversed(st.statustexts):
+        if text.startswith("PreArm"):
+            return text
+    return ""
+
+
+def _wait_prearm_reasons(fleet: Fleet, wait_s: float) -> None:
+    """Give every vehicle that fails its pre-arm checks (SYS_STATUS) up to ``wait_s`` of its own clock
+    to say why (ArduPilot repeats its PreArm text every 30 s while disarmed)."""
+    quiet = [lk for lk in fleet.links if lk.state.prearm_ok is False and not prearm_text(lk.state)]
+    if not quiet or wait_s <= 0:
+        return
+    start = {lk.sysid: lk.state.boot_time_s for lk in quiet}
+
+    def said() -> bool:
+        return all(prearm_text(lk.state) or (lk.state.boot_time_s is not None and start[lk.sysid] is not None
+                                             and lk.state.boot_time_s - start[lk.sysid] >= wait_s)
+                   for lk in quiet)
+
+    fleet.wait(said, wait_s + 1.0)  # wall cap: a vehicle's clock runs at least at real time
+
+
 def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = None,
-                  origin_lat_lon_deg: tuple[float, float] | None = None) -> PreflightReport:
-    """Wait for telemetry from every vehicle (up to the connect timeout), then check each one.
+                  origin_lat_lon_deg: tuple[float, float] | None = None,
+                  fixed: tuple[str, ...] = ()) -> PreflightReport:
+    """Wait for telemetry from every vehicle (up to the connect timeout), then check each one, and
+    raise WPNAV_SPEED_UP/DN to the show's vertical speeds (see :func:`speed_params`; not those named
+    in ``fixed``, which the operator set).
 
     The show frame is anchored at ``origin_lat_lon_deg``, else at the show's geodetic origin, else
     fitted to the show's homes (see :func:`gcs.frames.homes_fitted`).
@@ -98,6 +132,7 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
     n = show.drone_count
     fleet.request_streams()
     fleet.wait(lambda: _ready(fleet), cfg.connect_timeout_s)
+    _wait_prearm_reasons(fleet, cfg.prearm_reason_wait_s)
     checks = [VehicleCheck(link.sysid) for link in fleet.links]
     if len(fleet) != n:
         for c in checks:
@@ -114,7 +149,7 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
         if st.armed or st.landed_state not in (0, 1):
             c.problems.append("already armed or flying")
         if st.prearm_ok is False:
-            c.problems.append("not armable: " + (st.last_text() or "pre-arm checks fail"))
+            c.problems.append("not armable: " + (prearm_text(st) or "pre-arm checks fail (no PreArm text heard)"))
         if st.battery_pct is None:
             c.problems.append("battery not reported")
         elif st.battery_pct < cfg.min_battery_pct:
@@ -142,21 +177,58 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.home_error_m = float(np.hypot(*(here[:2] - homes_show[i, :2])))
             if c.home_error_m > cfg.home_tolerance_m:
                 c.problems.append(f"{c.home_error_m:.1f} m from its show home (> {cfg.home_tolerance_m:g} m)")
-    return PreflightReport(checks, frame, origin, _speed_warnings(fleet, show))
+    events, warnings = speed_params(fleet, show, checks, cfg.raise_speed_params, fixed)
+    return PreflightReport(checks, frame, origin, warnings, events)
 
 
-def _speed_warnings(fleet: Fleet, show: Show) -> list[str]:
-    """Compare the show's vertical speeds with the vehicles' WPNAV_SPEED_UP/DN (cm/s), where they answer."""
+#: ArduPilot's vertical speed limits in GUIDED (cm/s), and the sign of the show's vertical velocity each covers
+SPEED_PARAMS = {"WPNAV_SPEED_UP": 1.0, "WPNAV_SPEED_DN": -1.0}
+
+
+def vertical_speeds(show: Show) -> dict[str, float]:
+    """The vertical speed (m/s) each of SPEED_PARAMS must allow: the show's envelope, or what its
+    trajectories need where that is more."""
+    need = dict.fromkeys(SPEED_PARAMS, 0.0)
     t = np.arange(0.0, show.duration_s, 0.1)
-    if len(t) < 2:
-        return []
-    _, vel, _ = show.sample_positions(t)
-    need = {"WPNAV_SPEED_UP": float(vel[:, :, 2].max()), "WPNAV_SPEED_DN": float(-vel[:, :, 2].min())}
-    out = []
-    for name, speed in need.items():
+    if len(t) >= 2:
+        _, vel, _ = show.sample_positions(t)
+        need = {name: float((sign * vel[:, :, 2]).max()) for name, sign in SPEED_PARAMS.items()}
+    return {name: max(v, show.safety.max_speed_z_m_s) for name, v in need.items()}
+
+
+def speed_params(fleet: Fleet, show: Show, checks: list[VehicleCheck], raise_them: bool = True,
+                 fixed: tuple[str, ...] = ()) -> tuple[list[tuple[int, str, str]], list[str]]:
+    """Read WPNAV_SPEED_UP/DN of every vehicle; where one is below the show's vertical speed, raise it
+    by PARAM_SET (confirmed by PARAM_VALUE) as a show's firmware is configured.
+
+    Names in ``fixed`` (set explicitly by the operator) and everything when ``raise_them`` is False
+    are only compared (a warning). A vehicle that does not report or refuses a raise gets a problem
+    in ``checks``. Returns (events as (sysid, kind, text), warnings).
+    """
+    events: list[tuple[int, str, str]] = []
+    warnings: list[str] = []
+    for name, speed in vertical_speeds(show).items():
+        target = math.ceil(speed * 100.0 - 1e-6)  # cm/s
         got = fleet.read_param(name)
-        slow = sorted(s for s, v in got.items() if v / 100.0 < speed - 0.05)
-        if slow:
-            out.append(f"{name} {got[slow[0]] / 100:.2f} m/s on {len(slow)} vehicle(s) (sysid {slow[0]}...) is "
-                       f"below the show's {speed:.2f} m/s: they will lag (set it with --set-param {name}=...)")
-    return out
+        slow = sorted(s for s, v in got.items() if v < target - 0.5)
+        if name in fixed or not raise_them:
+            if slow:
+                warnings.append(f"{name} {got[slow[0]] / 100:.2f} m/s on {len(slow)} vehicle(s) (sysid {slow[0]}...) "
+                                f"is below the show's {speed:.2f} m/s: they will lag")
+            continue
+        for c in checks:
+            if c.present and c.sysid not in got:
+                c.problems.append(f"{name} not reported (PARAM_REQUEST_READ unanswered)")
+        if not slow:
+            continue
+        refused = set(fleet.set_param(name, float(target), slow))
+        for sysid in slow:
+            old = got[sysid]
+            if sysid in refused:
+                now = fleet.link(sysid).state.params.get(name)
+                reads = "no PARAM_VALUE" if now is None else f"it reads {now:g}"
+                checks[sysid - 1].problems.append(
+                    f"refused PARAM_SET {name}={target} (show's vertical speed {speed:.2f} m/s; {reads})")
+            else:
+                events.append((sysid, "param_set", f"{name} {old:g} -> {target} cm/s (show's vertical speed {speed:.2f} m/s)"))
+    return events, warnings

@@ -16,6 +16,9 @@ from pathlib import Path
 
 from gcs.errors import ConfigError, GcsError
 
+#: how long (simulated seconds) the rehearsal's packet loss lasts: the whole run
+LOSS_FOR_S = 1e6
+
 
 @dataclass(frozen=True)
 class RehearsalConfig:
@@ -31,6 +34,8 @@ class RehearsalConfig:
     """Steady wind speed for every vehicle, m/s."""
     wind_dir_deg: float = 0.0
     """Direction the steady wind blows from, degrees."""
+    loss: float = 0.0
+    """Packet loss on every vehicle's link, each datagram either way (the SITL's packet_loss fault, whole run)."""
 
 
 def read_faults(path: Path) -> list[tuple[float, str]]:
@@ -105,6 +110,8 @@ class SitlProcess:
                     str(cfg.base_port), "--show", str(show_path), "--speedup", str(cfg.speedup), "--lockstep",
                     "--faults", str(control), "--wind", str(cfg.wind_m_s), "--wind-dir", str(cfg.wind_dir_deg),
                     "--telemetry-hz", str(telemetry_hz)]
+        if cfg.loss > 0.0:  # on the vehicles' side from their boot, pre-flight included, as a lossy radio
+            self.cmd += ["--fault", f"packet_loss:rate={cfg.loss:g},duration={LOSS_FOR_S:g}"]
         if signing_key_path is not None:
             self.cmd += ["--signing-key", str(signing_key_path)]
         self.cfg = cfg

@@ -197,7 +197,7 @@ def write_png(show: Show, rec: FlightRecord, report: dict, path: str | Path) -> 
     ax[1, 1].plot(t, nn, color="k", lw=1, label="closest pair flown (above min nav alt)")
     ax[1, 1].axhline(show.safety.min_distance_m, color="red", ls=":", label="show min distance")
     for ev in rec.events:
-        if ev.kind not in ("landed", "retry"):
+        if ev.kind not in ("landed", "retry", "param_set"):
             ax[1, 1].axvline(ev.t_s, color="tab:purple", alpha=0.4, lw=0.8)
     cp = report.get("closest_pair") or {}
     ax[1, 1].set(title=f"separation; closest {cp.get('distance_m', '-')} m (sysid {cp.get('a')}-{cp.get('b')}); "

@@ -59,7 +59,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
             failed = fleet.set_param(name, value)
             if failed:
                 raise GcsError(f"PARAM_SET {name}={value:g} not confirmed by sysid {', '.join(map(str, failed[:10]))}")
-        pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg)
+        pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg,
+                            fixed=tuple(name for name, _ in params or []))
         if on_preflight is not None:
             on_preflight(pre)
         if not pre.ok or pre.frame is None:
@@ -69,6 +70,7 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
             raise PreflightFailed(pre, pre.summary())
         flight = Flight(fleet, show, pre.frame, flight_cfg, on_progress=on_progress, on_event=on_event)
         flight.on_tick = on_tick
+        flight.record.events.extend(Event(0.0, sysid, kind, text) for sysid, kind, text in pre.events)
         if on_flight is not None:
             on_flight(flight)
         try:
@@ -77,7 +79,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
             if on_flight is not None:
                 on_flight(None)  # type: ignore[arg-type]
     report = build_report(show, record, flight_cfg.speedup,
-                          {"preflight": {"origin": pre.origin, "ok": pre.ok, "warnings": pre.warnings},
+                          {"preflight": {"origin": pre.origin, "ok": pre.ok, "warnings": pre.warnings,
+                                         "events": len(pre.events)},
                            "params_set": dict(params or []), **(extra or {})})
     if outputs.report_json is not None:
         write_report(report, outputs.report_json)

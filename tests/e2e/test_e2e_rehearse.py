@@ -33,7 +33,7 @@ def _free_base(n: int) -> int:
     raise RuntimeError("no free UDP ports")
 
 
-def test_rehearse_signed_fleet_with_link_loss(tmp_path) -> None:  # noqa: ANN001
+def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:  # noqa: ANN001
     show = tmp_path / "line.json"
     write_show(line_show(3), show)
     key = tmp_path / "show.key"
@@ -43,10 +43,17 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path) -> None:  # noqa: ANN001
     report = tmp_path / "out" / "flight.json"
     report.parent.mkdir()
     code = main(["rehearse", str(show), "--speedup", "4", "--base-port", str(_free_base(3)), "--signing-key", str(key),
-                 "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--quiet"])
+                 "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--loss", "0.1"])
     assert code == 0
     rep = json.loads(report.read_text())
     assert rep["landed"] is True
+    # the packet loss is the vehicles' own (the SITL's packet_loss fault on every vehicle), not the GCS's
+    assert rep["rehearsal"]["loss"] == 0.1 and rep["rehearsal"]["loss_side"].startswith("vehicle")
+    err = capsys.readouterr().err
+    assert sum(f"vehicle sysid {s}: fault injected: packet_loss" in err for s in (1, 2, 3)) == 3, err[-2000:]
+    # the show descends faster than the vehicles' default WPNAV_SPEED_DN: the pre-flight raised it on each
+    raised = [e for e in rep["events"] if e["kind"] == "param_set"]
+    assert sorted(e["sysid"] for e in raised) == [1, 2, 3] and all("WPNAV_SPEED_DN" in e["text"] for e in raised)
     assert rep["rehearsal"]["faults"][0]["fault"] == "link_loss:sysid=2,duration=3"
     assert 8.0 <= rep["rehearsal"]["faults"][0]["t_s"] < 9.0
     kinds = {(e["sysid"], e["kind"]) for e in rep["events"]}

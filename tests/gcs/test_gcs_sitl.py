@@ -64,12 +64,16 @@ def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: A
 def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:  # noqa: ANN001
     show = line_show(3)
     base = free_ports(3)
-    lossy = dataclasses.replace(FAST_LINKS, loss=0.4, retries=20, ack_timeout_s=0.1)
-    with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base + i) for i in range(3)],
-                                                          config=lossy) as fleet:
-        results = fleet.run_commands([(s, mavlink.MAV_CMD_DO_SET_MODE, (1, 4)) for s in (1, 2, 3)])
-        assert all(r.ok for r in results.values())  # P(21 straight losses at 64 %) < 1e-4 per vehicle
-        assert sum(lk.lost_datagrams for lk in fleet.links) > 0
+    lossy = dataclasses.replace(FAST_LINKS, retries=20, ack_timeout_s=0.1)
+    with SitlThread(_homes(show), base, SPEEDUP) as sim, Fleet([("127.0.0.1", base + i) for i in range(3)],
+                                                                 config=lossy) as fleet:
+        # the vehicles' own packet_loss fault: 40 % of the datagrams each way are dropped on their side
+        sim.call(lambda w: w.inject(Fault("packet_loss", rate=0.4, duration_s=1000.0)))
+        assert fleet.wait(lambda: sim.call(lambda w: w.endpoints[3].loss_rate) == 0.4, 5.0)
+        for mode in (4, 5, 4, 5, 4):  # GUIDED, LOITER, ...: at least 15 datagrams reach the vehicles' side
+            results = fleet.run_commands([(s, mavlink.MAV_CMD_DO_SET_MODE, (1, mode)) for s in (1, 2, 3)])
+            assert all(r.ok for r in results.values())  # P(21 straight losses at 64 %) < 1e-4 per vehicle
+        assert sim.call(lambda w: sum(ep.counters.link_dropped for ep in w.endpoints.values())) > 0
 
 
 def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa: ANN001
@@ -95,7 +99,10 @@ def test_preflight_refusals(free_ports) -> None:  # noqa: ANN001
             pre = run_preflight(fleet, placed, PreflightConfig(connect_timeout_s=5.0))
     assert not pre.ok
     problems = {v.sysid: " ".join(v.problems) for v in pre.vehicles}
-    assert "not armable" in problems[1] and "not armable" in problems[2]
+    # the vehicles' own reason, from the PreArm STATUSTEXT they repeat while disarmed
+    assert "not armable: PreArm: Battery below minimum" in problems[1]
+    assert "not armable: PreArm: Battery below minimum" in problems[2]
+    assert "sysid 1: not armable: PreArm: Battery below minimum" in pre.summary()
     assert "5.0 m from its show home" in problems[3]
     assert pre.vehicles[2].home_error_m == pytest.approx(5.0, abs=0.2)
     assert "pre-flight refused: 3 of 3" in pre.summary()
@@ -128,7 +135,8 @@ def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN
     assert report["led_timing"]["keyframes"] == 6 and report["led_timing"]["missed"] == 0
     assert report["led_timing"]["max_abs_s"] < 0.25
     assert report["loop"]["rate_hz_show"] > 9.0
-    assert not [e for e in report["events"] if e["kind"] not in ("landed", "retry")], report["events"]
+    assert not [e for e in report["events"] if e["kind"] not in ("landed", "retry", "param_set")], report["events"]
+    assert len([e for e in report["events"] if e["kind"] == "param_set"]) == 3  # WPNAV_SPEED_DN raised on each
     assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
 
 
@@ -166,7 +174,10 @@ def test_drift_flag_and_bubble_fence(free_ports) -> None:  # noqa: ANN001
     assert (3, "drift") in kinds and (3, "bubble_fence") not in kinds
     assert report["landed"] is True and all(not a for a, _, _ in final.values())
     landed_t = {e["sysid"]: e["t_s"] for e in report["events"] if e["kind"] == "landed"}
-    assert landed_t[1] < landed_t[3] - 5.0  # vehicle 1 came down early, vehicle 3 finished the show
+    fence_t = next(e["t_s"] for e in report["events"] if e["kind"] == "bubble_fence")
+    # vehicle 1 was sent down at once (its LAND descends at LAND_SPEED, so it touches down ~12 s later);
+    # vehicle 3 finished the show, whose planned touchdown is at 23 s (+1 s start lead)
+    assert fence_t < 12.0 and landed_t[1] < landed_t[3] - 2.0 and landed_t[3] > 22.0
 
 
 def test_abort_lands_everyone_separated(free_ports) -> None:  # noqa: ANN001
@@ -235,17 +246,43 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports) -> None:  #
     assert all(not a for a, _, _ in final.values())
 
 
-def test_preflight_warns_of_slow_descent_and_param_set_fixes_it(free_ports) -> None:  # noqa: ANN001
-    show = line_show(2)  # descends at up to 1.8 m/s; ArduPilot's WPNAV_SPEED_DN default is 1.5 m/s
+def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None:  # noqa: ANN001
+    show = line_show(2)  # descends at up to 1.8 m/s, envelope 2 m/s; ArduPilot's WPNAV_SPEED_DN default is 1.5 m/s
     base = free_ports(2)
     with SitlThread(_homes(show), base, SPEEDUP) as sim, \
             Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
+        assert fleet.set_param("WPNAV_SPEED_UP", 120.0, [2]) == []  # vehicle 2 climbs slowly too
+        # an explicit operator setting (--set-param) is left alone: only a warning
+        pre = run_preflight(fleet, show, fixed=("WPNAV_SPEED_DN", "WPNAV_SPEED_UP"))
+        assert pre.ok and pre.events == []
+        assert [w.split(" m/s")[0] for w in pre.warnings] == ["WPNAV_SPEED_UP 1.20", "WPNAV_SPEED_DN 1.50"]
         pre = run_preflight(fleet, show)
-        assert pre.ok and len(pre.warnings) == 1 and pre.warnings[0].startswith("WPNAV_SPEED_DN 1.50 m/s on 2")
-        assert fleet.set_param("WPNAV_SPEED_DN", 250.0) == []
-        assert sim.call(lambda w: [v.cfg.max_speed_down_m_s for v in w.vehicles.values()]) == [2.5, 2.5]
-        assert run_preflight(fleet, show).warnings == []
+        assert pre.ok and pre.warnings == [], pre.table()
+        assert sorted((s, t.split(" ")[0]) for s, k, t in pre.events if k == "param_set") == [
+            (1, "WPNAV_SPEED_DN"), (2, "WPNAV_SPEED_DN"), (2, "WPNAV_SPEED_UP")]
+        assert "150 -> 200 cm/s" in pre.events[-1][2]
+        cfgs = sim.call(lambda w: [(v.cfg.max_speed_up_m_s, v.cfg.max_speed_down_m_s) for v in w.vehicles.values()])
+        assert cfgs == [(2.5, 2.0), (2.0, 2.0)]  # raised to the envelope, never lowered
+        assert run_preflight(fleet, show).events == []  # nothing left to raise
         assert fleet.set_param("NO_SUCH_PARAM", 1.0) == [1, 2]
+
+
+def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports) -> None:  # noqa: ANN001
+    show = line_show(2)
+    base = free_ports(2)
+    with SitlThread(_homes(show), base, SPEEDUP) as sim, \
+            Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
+        def stubborn(w) -> None:  # noqa: ANN001 - vehicle 2's firmware keeps its value and says so
+            h = w.endpoints[2].handlers
+            h._table["PARAM_SET"] = lambda m: h._send_param(h.names.index("WPNAV_SPEED_DN")) or True
+
+        sim.call(stubborn)
+        pre = run_preflight(fleet, show)
+    assert not pre.ok
+    assert pre.vehicles[0].problems == []
+    assert pre.vehicles[1].problems == ["refused PARAM_SET WPNAV_SPEED_DN=200 (show's vertical speed 2.00 m/s; it reads 150)"]
+    assert "sysid 2: refused PARAM_SET WPNAV_SPEED_DN=200" in pre.summary()
+    assert [(s, k) for s, k, _ in pre.events] == [(1, "param_set")]
 
 
 def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> None:  # noqa: ANN001
