@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gcs.flight import FlightConfig  # noqa: E402
+from gcs.flightdata import FlightConfig  # noqa: E402
 from gcs.links import LinkConfig  # noqa: E402
 from gcs.preflight import PreflightConfig  # noqa: E402
 from gcs.session import Outputs, fly_show  # noqa: E402

@@ -10,7 +10,7 @@ from pathlib import Path
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    from gcs.flight import FlightConfig
+    from gcs.flightdata import FlightConfig
     from gcs.links import LinkConfig
     from gcs.options import add_options
     from gcs.orca import OrcaConfig
@@ -32,7 +32,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _configs(args: argparse.Namespace, speedup: float, clock: str):  # noqa: ANN202
-    from gcs.flight import FlightConfig
+    from gcs.flightdata import FlightConfig
     from gcs.links import LinkConfig
     from gcs.options import build
     from gcs.orca import OrcaConfig
@@ -146,7 +146,7 @@ def fly_main(argv: list[str]) -> int:
     _common(p)
     p.add_argument("--fleet", action="append", required=True,
                    help="vehicles: udpout:HOST:PORT[+N] (N ports from the base; sysid = order + 1); repeatable")
-    from gcs.flight import FlightConfig
+    from gcs.flightdata import FlightConfig
 
     p.add_argument("--speedup", type=float, default=FlightConfig.speedup,
                    help="show seconds per wall second (default: %(default)s)")

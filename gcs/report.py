@@ -1,4 +1,4 @@
-"""The flight report: figures from a :class:`gcs.flight.FlightRecord`, written as JSON + PNG (+ Rerun).
+"""The flight report: figures from a :class:`gcs.flightdata.FlightRecord`, written as JSON + PNG (+ Rerun).
 
 Figures: ``landed`` (every vehicle on the ground and disarmed), ``closest_pair`` flown (pairs with both
 vehicles below the show's min navigation altitude are exempt, as in the show checker), per-vehicle
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.distance import pdist
 
-from gcs.flight import FlightRecord, Role
+from gcs.flightdata import FlightRecord, Role
 from shows.io import write_atomic
 from shows.model import Show
 

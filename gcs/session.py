@@ -8,7 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.errors import GcsError, PreflightFailed
-from gcs.flight import Event, Flight, FlightConfig
+from gcs.flight import Flight
+from gcs.flightdata import Event, FlightConfig
 from gcs.links import Fleet, LinkConfig
 from gcs.preflight import PreflightConfig, PreflightReport, run_preflight
 from gcs.report import build_report, write_png, write_report, write_rerun

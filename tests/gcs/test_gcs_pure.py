@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.errors import ConfigError, SigningKeyError
-from gcs.flight import Event, FlightConfig, FlightRecord, Role
+from gcs.flightdata import Event, FlightConfig, FlightRecord, Role
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin, latlon_to_ne_m, ne_to_show_xy, show_xy_to_ne
 from gcs.links import parse_fleet, read_signing_key
 from gcs.options import add_options, build

@@ -11,7 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import CommandRejected, CommandTimeout, PreflightFailed
-from gcs.flight import FlightConfig
+from gcs.flightdata import FlightConfig
 from gcs.links import Fleet, LinkConfig
 from gcs.preflight import PreflightConfig, run_preflight
 from gcs.session import Outputs, fly_show
