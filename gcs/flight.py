@@ -244,8 +244,9 @@ class Flight:
             st = link.state
             if st.system_status == mavlink.MAV_STATE_EMERGENCY and not self.crashed[i]:
                 self.crashed[i] = True
-                # (a crashed vehicle repeats "PreArm: Vehicle crashed"; the crash report says more)
-                self.event(link.sysid, "crashed", st.last_text(skip_prefix="PreArm") or "vehicle reports an emergency")
+                # its crash report ("Crash: Disarming" is followed by "Disarming motors" and "PreArm: ...")
+                text = st.last_text(prefix="Crash") or st.last_text(skip_prefix="PreArm")
+                self.event(link.sysid, "crashed", text or "vehicle reports an emergency")
                 if Role(self.role[i]) in (Role.SHOW, Role.ABORT, Role.TAKEOFF):
                     self.role[i] = Role.FAILSAFE  # no more setpoints; the others avoid it
 

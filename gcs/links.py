@@ -125,11 +125,11 @@ class VehicleState:
         """Copter mode name (or the number)."""
         return MODE_NAMES.get(self.custom_mode, str(self.custom_mode))
 
-    def last_text(self, since_wall_s: float = -math.inf, skip_prefix: str = "") -> str:
-        """The latest STATUSTEXT heard after ``since_wall_s`` ('' if none), not counting texts that
-        start with ``skip_prefix`` (when given)."""
+    def last_text(self, since_wall_s: float = -math.inf, prefix: str = "", skip_prefix: str = "") -> str:
+        """The latest STATUSTEXT heard after ``since_wall_s`` ('' if none); when given, only one that
+        starts with ``prefix``, and none that starts with ``skip_prefix``."""
         for wall, _sev, text in reversed(self.statustexts):
-            if wall >= since_wall_s and not (skip_prefix and text.startswith(skip_prefix)):
+            if wall >= since_wall_s and text.startswith(prefix) and not (skip_prefix and text.startswith(skip_prefix)):
                 return text
         return ""
 

@@ -96,10 +96,7 @@ def _ready(fleet: Fleet) -> bool:
 
 def prearm_text(st: VehicleState) -> str:
     """The latest "PreArm: ..." STATUSTEXT the vehicle said ('' if none)."""
-    for _wall, _sev, text in reversed(st.statustexts):
-        if text.startswith("PreArm"):
-            return text
-    return ""
+    return st.last_text(prefix="PreArm")
 
 
 def _wait_prearm_reasons(fleet: Fleet, wait_s: float) -> None:

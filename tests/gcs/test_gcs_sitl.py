@@ -303,3 +303,5 @@ def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> No
     assert report["closest_pair"]["distance_m"] > 3.0
     if "crashed" in mine:
         assert report["crashed"] == [3]
+        # the vehicle's crash report, not the "PreArm: Vehicle crashed" it repeats once disarmed
+        assert [e["text"] for e in report["events"] if e["kind"] == "crashed"] == ["Crash: Disarming"]
