@@ -199,8 +199,8 @@ def speed_params(fleet: Fleet, show: Show, checks: list[VehicleCheck], raise_the
     by PARAM_SET (confirmed by PARAM_VALUE) as a show's firmware is configured.
 
     Names in ``fixed`` (set explicitly by the operator) and everything when ``raise_them`` is False
-    are only compared (a warning). A vehicle that does not report or refuses a raise gets a problem
-    in ``checks``. Returns (events as (sysid, kind, text), warnings).
+    are only compared (a warning). A vehicle that refuses a raise gets a problem in ``checks``; one
+    that does not report the parameter, a warning. Returns (events as (sysid, kind, text), warnings).
     """
     events: list[tuple[int, str, str]] = []
     warnings: list[str] = []
@@ -213,9 +213,10 @@ def speed_params(fleet: Fleet, show: Show, checks: list[VehicleCheck], raise_the
                 warnings.append(f"{name} {got[slow[0]] / 100:.2f} m/s on {len(slow)} vehicle(s) (sysid {slow[0]}...) "
                                 f"is below the show's {speed:.2f} m/s: they will lag")
             continue
-        for c in checks:
-            if c.present and c.sysid not in got:
-                c.problems.append(f"{name} not reported (PARAM_REQUEST_READ unanswered)")
+        silent = [c.sysid for c in checks if c.present and c.sysid not in got]
+        if silent:  # not ArduPilot (or its answers were lost): the limit is unknown, not known too low
+            warnings.append(f"{name} not reported by {len(silent)} vehicle(s) (sysid {silent[0]}...): "
+                            f"cannot check it against the show's {speed:.2f} m/s")
         if not slow:
             continue
         refused = set(fleet.set_param(name, float(target), slow))
