@@ -22,8 +22,9 @@ from gcs.flightdata import FLYING, Event, FlightConfig, FlightRecord, Role
 from gcs.frames import FrameMap
 from gcs.links import COPTER_MODES, CommandResult, Fleet
 from gcs.orca import OrcaCorrector
-from gcs.plan import ShowSampler, timeline
+from gcs.plan import timeline
 from shows.model import Show
+from shows.sampler import FleetSampler
 
 
 def _now_ms(wall0: float) -> int:
@@ -39,7 +40,7 @@ class Flight:
         self.fleet, self.show, self.frame = fleet, show, frame
         self.cfg = cfg = config or FlightConfig()
         self.n = n = show.drone_count
-        self.sampler = ShowSampler(show)
+        self.sampler = FleetSampler(show)
         self.tl = timeline(show, cfg.takeoff_alt_m, cfg.landing_alt_m)
         self.dt_show_s = 1.0 / cfg.rate_hz
         self.orca = OrcaCorrector(n, self.dt_show_s, cfg.orca)
@@ -188,7 +189,7 @@ class Flight:
         """One control step at show time ``self.t``."""
         cfg, t = self.cfg, self.t
         pos, vel, age, alive = self._live()
-        plan_pos, plan_vel = self.sampler.state(t)
+        plan_pos, plan_vel, _ = self.sampler.state(t)
         self._links(alive)
         if self._abort_requests:
             self._abort(pos)

@@ -14,8 +14,9 @@ from gcs.frames import FrameMap, homes_fitted, homes_from_origin, latlon_to_ne_m
 from gcs.links import parse_fleet, read_signing_key
 from gcs.options import add_options, build
 from gcs.orca import OrcaConfig, OrcaCorrector
-from gcs.plan import ShowSampler, timeline
+from gcs.plan import timeline
 from gcs.report import closest_pair, led_timing, tracking
+from shows.sampler import FleetSampler
 from tests.gcs.showkit import line_show
 
 
@@ -52,9 +53,9 @@ def test_geodetic_homes_and_fit() -> None:
 
 def test_sampler_matches_show_model() -> None:
     show = line_show(4)
-    s = ShowSampler(show)
+    s = FleetSampler(show)
     for t in (-1.0, 0.0, 2.3, 5.0, 11.9, 30.0):
-        pos, vel = s.state(t)
+        pos, vel, _ = s.state(t)
         for i, d in enumerate(show.drones):
             p, v, _ = d.trajectory.sample(t)
             assert np.allclose(pos[i], p[0]) and np.allclose(vel[i], v[0])
