@@ -2,7 +2,7 @@
 
     .venv/bin/python -m planner.training.build            # writes planner/embedded/<name>.safetensors
 
-Seeded; about 35-45 minutes on 2 CPU cores (the download takes seconds). The dataset is cached in
+Seeded; about 25-35 minutes on 2 shared CPU cores (the download takes seconds, the dataset 1.5 minutes). The dataset is cached in
 ``--cache`` (default ``~/.cache/clipswarm``); npm must be on PATH for the first run.
 """
 
