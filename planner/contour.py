@@ -27,3 +27,22 @@ def resample_closed(ring: np.ndarray, m: int, start: int | None = None) -> np.nd
     x = np.interp(targets, cum, closed[:, 0])
     y = np.interp(targets, cum, closed[:, 1])
     return np.column_stack([x, y])
+
+
+def gap_ratio(ring: np.ndarray, m: int, skip: int = 3) -> float:
+    """How legible ``m`` drones evenly spaced on ``ring`` are: the smallest distance between two drones
+    at least ``skip`` places apart along the contour, over the spacing of neighbours.
+
+    About 2.9 for a circle; well below 1 when two parts of the outline run close together (a slit
+    that almost closes a ring, a thin spike), where an audience sees two lines of drones instead of one
+    outline (and the show needs depth layers to keep them apart).
+    """
+    pts = resample_closed(ring, m)
+    spacing = float(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1).mean())
+    if spacing <= 0 or m <= 2 * skip:
+        return float("inf")
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
+    idx = np.arange(m)
+    sep = np.abs(idx[:, None] - idx[None, :])
+    sep = np.minimum(sep, m - sep)
+    return float(d[sep >= skip].min() / spacing)

@@ -58,6 +58,19 @@ def render_formation(
     return np.asarray(img)
 
 
+def render_contours(
+    points: np.ndarray, alphas: np.ndarray, rgb: tuple[int, int, int], size: int
+) -> tuple[np.ndarray, list[np.ndarray | None]]:
+    """Formations (B, M, 2) drawn as the one polygon their drones fly (see :func:`render_formation`),
+    with those contours: (images (B, size, size, 3) uint8, rings: (K, 2) arrays, ``None`` where the
+    points span no area)."""
+    out = np.empty((len(points), size, size, 3), dtype=np.uint8)
+    rings = [contour_ring(p, float(a)) for p, a in zip(points, np.broadcast_to(alphas, (len(points),)), strict=True)]
+    for i, ring in enumerate(rings):
+        out[i] = render_polygon(ring, rgb, size) if ring is not None else 255
+    return out, rings
+
+
 def render_polygon(ring: np.ndarray, rgb: tuple[int, int, int], size: int) -> np.ndarray:
     """A closed polygon (K, 2), e.g. the drones of a result in contour order, filled: (size, size, 3) uint8."""
     img = Image.new("RGB", (size, size), WHITE)

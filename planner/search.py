@@ -38,6 +38,13 @@ class SearchConfig:
     subd_noise: float = field(default=0.04, metadata={"help": "half-width of the uniform moves in a 'subd' half"})
     one_noise: float = field(default=0.15, metadata={"help": "half-width of the uniform move of the 'one' robot"})
     contour_noise: float = field(default=0.008, metadata={"help": "std of the noise after moving robots onto the contour"})
+    min_gap: float = field(
+        default=1.0,
+        metadata={
+            "help": "legibility: drones at least 3 places apart on the contour must stay this many neighbour "
+            "spacings apart, or the score is lowered by the shortfall (0 = the paper's plain CLIP similarity)"
+        },
+    )
 
     def validate(self) -> None:
         """Raise ``InvalidInput`` naming the first setting that cannot work."""

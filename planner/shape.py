@@ -11,9 +11,9 @@ import numpy as np
 
 from planner.alpha import contour_ring, effective_alpha
 from planner.colours import COLOURS
-from planner.contour import resample_closed
+from planner.contour import gap_ratio, resample_closed
 from planner.errors import InvalidInput
-from planner.render import render_formations, solid_colour_images
+from planner.render import render_contours, solid_colour_images
 from planner.scorers import Scorer
 from planner.search import IterationRecord, SearchConfig, SearchOutcome, run_search
 
@@ -46,36 +46,45 @@ def make_prompt(colour: str, word: str) -> str:
     return PROMPT_TEMPLATE.format(colour=colour, word=word)
 
 
-def clip_objective(scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overlap: bool = True):
+def clip_objective(
+    scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overlap: bool = True, min_gap: float = 0.0, drones: int = 30
+):
     """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt.
 
-    Each formation is drawn as the one polygon its drones will fly (``one_polygon=True``), so the
-    score belongs to the shape the show ends up with.
-
+    Each formation is drawn as the one polygon its drones will fly, so the score belongs to the
+    shape the show ends up with. With ``min_gap`` > 0, a contour on which ``drones`` evenly spaced
+    drones would crowd (:func:`planner.contour.gap_ratio` below ``min_gap``) loses the shortfall.
     With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
     current one (torch releases the GIL), so rendering hides behind the forward pass.
     """
     text = scorer.encode_texts([prompt])[0]
     size, step = scorer.image_size, scorer.batch_size
 
+    def draw(points: np.ndarray, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        images, rings = render_contours(points, alphas, rgb, size)
+        penalty = np.zeros(len(points))
+        if min_gap > 0:
+            ratios = np.array([gap_ratio(r, drones) if r is not None else 0.0 for r in rings])
+            penalty = np.maximum(0.0, min_gap - ratios)
+        return images, penalty
+
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
-        starts = range(0, len(points), step)
-        if not overlap or len(starts) < 2:
-            images = render_formations(points, alphas, rgb, size, one_polygon=True)
-            return (scorer.encode_images(images) @ text).astype(np.float64)
+        chunks = [(points[i : i + step], alphas[i : i + step]) for i in range(0, len(points), step)]
+        scores = []
+        if not overlap or len(chunks) < 2:
+            for chunk in chunks:
+                images, penalty = draw(*chunk)
+                scores.append(scorer.encode_images(images) @ text - penalty)
+            return np.concatenate(scores).astype(np.float64) if scores else np.zeros(0)
         from concurrent.futures import ThreadPoolExecutor
 
-        scores = []
         with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = pool.submit(render_formations, points[:step], alphas[:step], rgb, size, True)
-            for start in starts:
-                images = pending.result()
-                nxt = start + step
-                if nxt < len(points):
-                    pending = pool.submit(
-                        render_formations, points[nxt : nxt + step], alphas[nxt : nxt + step], rgb, size, True
-                    )
-                scores.append(scorer.encode_images(images) @ text)
+            pending = pool.submit(draw, *chunks[0])
+            for k in range(len(chunks)):
+                images, penalty = pending.result()
+                if k + 1 < len(chunks):
+                    pending = pool.submit(draw, *chunks[k + 1])
+                scores.append(scorer.encode_images(images) @ text - penalty)
         return np.concatenate(scores).astype(np.float64)
 
     return objective
@@ -176,7 +185,8 @@ def search_shape_outcome(
         raise InvalidInput(f"unknown colour {colour!r}; choose from {', '.join(COLOURS)}")
     rgb = COLOURS[colour]
     prompt = make_prompt(colour, word)
-    outcome = run_search(clip_objective(scorer, prompt, rgb), config, seed, progress)
+    objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones)
+    outcome = run_search(objective, config, seed, progress)
     result = ShapeResult(
         word=word,
         colour=colour,

@@ -31,3 +31,14 @@ def test_explicit_start_and_bad_arguments() -> None:
     assert resample_closed(SQUARE, 4, start=2)[0] == pytest.approx([1.0, 1.0])
     with pytest.raises(ValueError):
         resample_closed(SQUARE, 0)
+
+
+def test_gap_ratio_flags_outlines_that_run_close_together() -> None:
+    from planner.contour import gap_ratio
+
+    ang = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    circle = np.column_stack([np.cos(ang), np.sin(ang)])
+    assert gap_ratio(circle, 30) == pytest.approx(2 * np.sin(3 * np.pi / 30) / (2 * np.sin(np.pi / 30)), rel=1e-3)
+    outer = circle[3:-3]
+    slit_ring = np.vstack([outer, 0.85 * outer[::-1]])  # a ring that almost closes: two walls 0.15 apart
+    assert gap_ratio(slit_ring, 30) < 0.5

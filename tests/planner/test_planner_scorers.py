@@ -124,3 +124,18 @@ def test_fingerprint_follows_the_weights(tiny_model_dir: Path, tmp_path: Path) -
     weights.write_bytes(bytes(data))
     assert scorer_fingerprint(spec) != before
     assert scorer_fingerprint("openclip:ViT-B-32/openai") == "openclip:ViT-B-32/openai"
+
+
+def test_min_gap_penalises_crowded_contours(tiny) -> None:
+    from planner.shape import clip_objective
+
+    ang = np.linspace(0, 2 * np.pi, 30, endpoint=False)
+    circle = 0.5 + 0.4 * np.column_stack([np.cos(ang), np.sin(ang)])
+    outer = circle[2:-2]
+    slit = np.vstack([outer, 0.5 + 0.9 * (outer[::-1] - 0.5)])[:30]
+    pts = np.stack([circle, slit])
+    alphas = np.array([0.0, 1e3])  # the slit ring at alpha_f
+    plain = clip_objective(tiny, "A red coin shape", (255, 0, 0), min_gap=0.0)(pts, alphas)
+    guarded = clip_objective(tiny, "A red coin shape", (255, 0, 0), min_gap=1.0)(pts, alphas)
+    assert guarded[0] == pytest.approx(plain[0])  # a circle is legible: untouched
+    assert guarded[1] < plain[1] - 0.2
