@@ -53,4 +53,9 @@ def _factory(rest: str) -> Scorer:
     return scorer_from_open_clip(f"embedded:{name}", name, str(weights))
 
 
-register_scorer("embedded", _factory, f"the project's contour-trained CLIP model (default {DEFAULT_MODEL})")
+register_scorer(
+    "embedded",
+    _factory,
+    f"the project's contour-trained CLIP model (default {DEFAULT_MODEL})",
+    lambda rest: [weights_path(rest or DEFAULT_MODEL)],
+)

@@ -72,3 +72,11 @@ def test_it_tells_a_heart_from_a_star_and_a_moon(scorer) -> None:
     text = scorer.encode_texts([f"A red {w} shape" for w in shapes])
     sims = img @ text.T
     assert (sims.argmax(axis=1) == np.arange(len(shapes))).all(), sims
+
+
+def test_fingerprint_pins_the_shipped_weights() -> None:
+    from planner.scorers import scorer_fingerprint
+
+    fp = scorer_fingerprint("embedded")
+    assert fp.startswith("embedded#") and len(fp) > len("embedded#")
+    assert scorer_fingerprint(f"embedded:{DEFAULT_MODEL}").split("#")[1] == fp.split("#")[1]
