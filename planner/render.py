@@ -43,14 +43,13 @@ def render_formation(
     ``one_polygon=True`` draws the contour the drones will fly (:func:`planner.alpha.contour_ring`):
     the α-shape at α, or at α_f when α would split it. The search scores the latter.
     """
+    if one_polygon:
+        ring = contour_ring(points, alpha)
+        return render_polygon(ring, rgb, size) if ring is not None else np.full((size, size, 3), 255, np.uint8)
     canvas = Canvas(size)
     img = Image.new("RGB", (size, size), WHITE)
     draw = ImageDraw.Draw(img)
-    if one_polygon:
-        ring = contour_ring(points, alpha)
-        outers, holes = ([] if ring is None else [ring]), []
-    else:
-        outers, holes = alpha_shape_rings(points, alpha)
+    outers, holes = alpha_shape_rings(points, alpha)
     for ring in outers:
         draw.polygon([tuple(p) for p in canvas.to_pixels(ring).tolist()], fill=tuple(rgb))
     for ring in holes:
