@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sitl.config import SimConfig, VehicleConfig  # noqa: E402
 from sitl.fleet import Fleet, FleetConfig  # noqa: E402
+from tests.ports import free_udp_base  # noqa: E402
 
 
 class _To:
@@ -46,25 +47,9 @@ def _count_frames(data: bytes) -> int:
     return n
 
 
-def _free_base(n: int) -> int:
-    base = 30000 + (os.getpid() % 200) * 50
-    while True:
-        ok = True
-        for p in range(base, base + n):
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                try:
-                    s.bind(("127.0.0.1", p))
-                except OSError:
-                    ok = False
-                    break
-        if ok:
-            return base
-        base += n
-
-
 def run_once(n: int, hz: float, sim_s: float, workers: int, control_hz: float = 100.0) -> dict:
     """Run one fleet; returns the real-time factor and what the GCS socket received."""
-    base = _free_base(n)
+    base = free_udp_base(n)
     cfg = FleetConfig(drones=n, base_port=base, speedup=0.0, workers=workers, duration_s=sim_s,
                       vehicle=dataclasses.replace(VehicleConfig(), telemetry_hz=hz),
                       sim=dataclasses.replace(SimConfig(), control_hz=control_hz))

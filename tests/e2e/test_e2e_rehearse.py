@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 
@@ -14,23 +13,9 @@ import pytest
 from clipswarm.cli import main
 from shows.io import write_show
 from tests.gcs.showkit import line_show
+from tests.ports import free_udp_base
 
-
-def _free_base(n: int) -> int:
-    for base in range(26000, 30000, n + 3):
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP ports")
+_free_base = free_udp_base
 
 
 def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:  # noqa: ANN001

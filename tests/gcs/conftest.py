@@ -2,24 +2,9 @@
 
 from __future__ import annotations
 
-import socket
-
 import pytest
 
-
-def _free_run(n: int, start: int) -> int | None:
-    socks = []
-    try:
-        for k in range(n):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            socks.append(s)
-            s.bind(("127.0.0.1", start + k))
-        return start
-    except OSError:
-        return None
-    finally:
-        for s in socks:
-            s.close()
+from tests.ports import ports_free
 
 
 @pytest.fixture
@@ -30,7 +15,7 @@ def free_ports():  # noqa: ANN201
     def get(n: int) -> int:
         base = 21000 + used[0]
         while True:
-            got = _free_run(n, base)
+            got = base if ports_free(base, n) else None
             used[0] = base - 21000 + n + 1
             if got is not None:
                 return got

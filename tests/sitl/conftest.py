@@ -11,27 +11,9 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.world import VehicleSpec, World
+from tests.ports import free_udp_base
 
-
-def free_port(count: int = 1) -> int:
-    """A base port with ``count`` consecutive free UDP ports on 127.0.0.1."""
-    for _ in range(200):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1]
-        if base + count > 65535:
-            continue
-        ok = True
-        for p in range(base, base + count):
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as t:
-                try:
-                    t.bind(("127.0.0.1", p))
-                except OSError:
-                    ok = False
-                    break
-        if ok:
-            return base
-    raise RuntimeError("no free UDP ports")
+free_port = free_udp_base  # the name the SITL tests import
 
 
 class _Writer:
