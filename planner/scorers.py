@@ -53,12 +53,12 @@ def scorer_fingerprint(spec: str) -> str:
     prefix, _, rest = spec.partition(":")
     entry = _REGISTRY.get(prefix)
     files = entry[2](rest) if entry is not None and entry[2] is not None else []
-    digests = [_file_digest(str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
+    digests = [file_digest(str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
     return spec if not digests else f"{spec}#{'+'.join(digests)}"
 
 
 @functools.cache
-def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+def file_digest(path: str, size: int, mtime_ns: int) -> str:
     """First 16 hex digits of the SHA-256 of a file (cached per size and modification time)."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -256,8 +256,10 @@ def _openclip_factory(rest: str) -> Scorer:
     arch, sep, pretrained = rest.partition("/")
     if not arch or not sep or not pretrained:
         raise UnknownScorer(f"scorer spec {spec_id!r} must be openclip:ARCH/PRETRAINED (e.g. openclip:ViT-B-32/openai)")
+    from planner.embedded import register_configs
     from planner.torchcompat import import_open_clip
 
+    register_configs()  # the project's own architectures, so their weights can be named by path too
     if arch not in import_open_clip().list_models():
         raise UnknownScorer(f"open_clip has no architecture {arch!r}")
     return scorer_from_open_clip(spec_id, arch, None if pretrained == "random" else pretrained)

@@ -45,6 +45,13 @@ class SearchConfig:
             "spacings apart, or the score is lowered by the shortfall (0 = the paper's plain CLIP similarity)"
         },
     )
+    library: int = field(
+        default=1,
+        metadata={
+            "help": "1: F^0 also holds the outlines of the shape library (planner/embedded/shape-library.npz), "
+            "for CLIP to pick from; 0: the paper's 5 predefined shapes only"
+        },
+    )
 
     def validate(self) -> None:
         """Raise ``InvalidInput`` naming the first setting that cannot work."""
@@ -54,6 +61,8 @@ class SearchConfig:
             raise InvalidInput("--population and --iterations must be at least 1")
         if not 1 <= self.n_best <= self.population:
             raise InvalidInput(f"--n-best must be in 1..population ({self.population}), got {self.n_best}")
+        if self.library not in (0, 1):
+            raise InvalidInput(f"--library must be 0 or 1, got {self.library}")
         for f in fields(self):
             if isinstance(getattr(self, f.name), (int, float)) and getattr(self, f.name) < 0:
                 raise InvalidInput(f"--{f.name.replace('_', '-')} must not be negative")
@@ -118,11 +127,22 @@ def predefined_formations(rng: np.random.Generator, m: int, variants: int, noise
 
 
 def initial_pool(rng: np.random.Generator, cfg: SearchConfig) -> tuple[np.ndarray, np.ndarray, int]:
-    """F^0 = F_Δ ∪ F_rnd with one constant α: (points (N, M, 2), alphas (N,), len(F_Δ))."""
+    """F^0 = F_Δ ∪ F_rnd with one constant α: (points, alphas, len(F_Δ)); N formations.
+
+    With ``cfg.library``, the shape library's outlines (at their own α_f, so they are drawn as
+    outlined) join F_Δ on top of the N: the first iteration evaluates N + K formations.
+    """
     shapes = predefined_formations(rng, cfg.drones, cfg.shape_variants, cfg.shape_noise)[: cfg.population]
     rnd = random_formations(rng, cfg.population - len(shapes), cfg.drones)
-    points = np.concatenate([shapes, rnd])
-    return points, np.full(len(points), cfg.init_alpha), len(shapes)
+    alphas = np.full(len(shapes) + len(rnd), cfg.init_alpha)
+    if not cfg.library:
+        return np.concatenate([shapes, rnd]), alphas, len(shapes)
+    from planner.library import library_formations
+
+    lib_p, lib_a = library_formations(cfg.drones)
+    points = np.concatenate([shapes, lib_p, rnd])
+    alphas = np.concatenate([alphas[: len(shapes)], lib_a, alphas[len(shapes):]])
+    return points, alphas, len(shapes) + len(lib_p)
 
 
 # --- variations of the best (exploitation) --------------------------------------------------------

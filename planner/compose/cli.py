@@ -59,7 +59,12 @@ def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
     from planner.scorers import scorer_fingerprint
 
     scorer = scorer_fingerprint(scorer_spec)
-    blob = json.dumps({"word": word, "scorer": scorer, "seed": seed, "settings": settings}, sort_keys=True)
+    extra = {}
+    if settings.get("library"):
+        from planner.library import library_digest
+
+        extra["library"] = library_digest()
+    blob = json.dumps({"word": word, "scorer": scorer, "seed": seed, "settings": settings} | extra, sort_keys=True)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:20]
 
 

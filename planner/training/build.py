@@ -17,13 +17,14 @@ from pathlib import Path
 from planner.training.dataset import DatasetConfig
 from planner.training.icons import default_cache_dir
 from planner.training.samples import SampleConfig
-from planner.training.train import TrainConfig
+from planner.training.mining import MineConfig
+from planner.training.train import RoundConfig, TrainConfig
 
 EMBEDDED_DIR = Path(__file__).resolve().parents[1] / "embedded"
 
 
 def _parser() -> argparse.ArgumentParser:
-    t, d = TrainConfig(), DatasetConfig()
+    t, d, r, m = TrainConfig(), DatasetConfig(), RoundConfig(), MineConfig()
     p = argparse.ArgumentParser(
         prog="python -m planner.training.build",
         description="Train the embedded contour CLIP scorer from the pinned Iconify sets.",
@@ -37,6 +38,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=t.steps, help="training steps")
     p.add_argument("--batch-size", type=int, default=t.batch_size, help="batch size")
     p.add_argument("--lr", type=float, default=t.lr, help="peak learning rate")
+    p.add_argument("--rounds", type=int, default=r.rounds,
+                   help="hard-negative rounds after the base schedule (mine the search's over-rated shapes, fine-tune)")
+    p.add_argument("--round-steps", type=int, default=r.steps, help="fine-tuning steps per round")
+    p.add_argument("--mine-words", type=int, default=m.words_per_round, help="training words searched per round")
     p.add_argument("--seed", type=int, default=t.seed, help="seed of the split, the samples and the weights")
     p.add_argument("--threads", type=int, default=t.threads, help="torch threads")
     p.add_argument("--limit-per-set", type=int, default=d.limit_per_set,
@@ -54,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.steps < 1 or args.batch_size < 8:
         print("build: --steps must be >= 1 and --batch-size >= 8", file=sys.stderr)
+        return 2
+    if args.rounds < 0 or args.round_steps < 1 or args.mine_words < 1:
+        print("build: --rounds must be >= 0, --round-steps and --mine-words >= 1", file=sys.stderr)
         return 2
     if not (args.config_dir / f"{args.name}.json").is_file():
         print(f"build: no model config {args.config_dir / (args.name + '.json')}", file=sys.stderr)
@@ -84,9 +92,21 @@ def dataset_path(cache: Path, dcfg: DatasetConfig) -> Path:
     return cache / f"dataset-{_dataset_key(dcfg)}.pkl"
 
 
+def cached_dataset(cache: Path, dcfg: DatasetConfig = DatasetConfig()):  # noqa: B008
+    """The dataset built with ``dcfg``, from the cache when it is there (built and cached otherwise)."""
+    from planner.training.dataset import SilhouetteDataset, build_dataset
+
+    ds_path = dataset_path(cache, dcfg)
+    if ds_path.is_file():
+        return SilhouetteDataset.load(ds_path)
+    ds = build_dataset(cache, dcfg)
+    ds_path.parent.mkdir(parents=True, exist_ok=True)
+    ds.save(ds_path)
+    return ds
+
+
 def run(args: argparse.Namespace, out: Path, log) -> dict:
     """Build the dataset, train, evaluate on the validation split and save; returns the sidecar metadata."""
-    from planner.training.dataset import SilhouetteDataset, build_dataset
     from planner.training.train import config_dict, save_checkpoint, train
 
     t0 = time.time()
@@ -97,21 +117,18 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
         workers=args.workers,
     )
     ds_path = dataset_path(args.cache, dcfg)
-    if ds_path.is_file():
-        ds = SilhouetteDataset.load(ds_path)
-    else:
-        ds = build_dataset(args.cache, dcfg)
-        ds_path.parent.mkdir(parents=True, exist_ok=True)
-        ds.save(ds_path)
+    ds = cached_dataset(args.cache, dcfg)
     if log:
         log(f"dataset {ds_path.name}: {ds.stats} ({time.time() - t0:.0f} s)")
     tcfg = TrainConfig(model_name=args.name, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                        seed=args.seed, threads=args.threads)
     scfg = SampleConfig()
-    model, history = train(ds, args.config_dir, tcfg, scfg, log)
+    rcfg = RoundConfig(rounds=args.rounds, steps=args.round_steps)
+    mcfg = MineConfig(words_per_round=args.mine_words)
+    model, history = train(ds, args.config_dir, tcfg, scfg, log, rcfg, mcfg)
     meta = {
         "model": args.name,
-        "config": config_dict(tcfg, scfg),
+        "config": config_dict(tcfg, scfg) | {"rounds": dataclasses.asdict(rcfg), "mining": dataclasses.asdict(mcfg)},
         "dataset": {**dataclasses.asdict(dcfg), "words": sorted(dcfg.words), "stats": ds.stats},
         "vocabulary": ds.vocabulary("train"),
         "word_colours": ds.word_colours,

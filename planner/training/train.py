@@ -44,6 +44,12 @@ JUNK_CAPTIONS: tuple[str, ...] = (
     "a formless shape", "a messy shape", "an unknown shape", "nothing", "a random formation", "a distorted shape",
     "a jagged blob", "a lump", "a splotch", "an odd shape",
 )
+#: Nouns of the mined negatives' captions, "A {colour} {noun} shape" (as many as a batch may need per colour).
+JUNK_NOUNS: tuple[str, ...] = (
+    "blob", "random", "abstract", "lumpy", "formless", "irregular", "messy", "shapeless", "odd", "broken",
+    "jagged", "distorted", "meaningless", "unknown", "squiggly", "misshapen", "crumpled", "warped", "splotchy",
+    "nondescript", "amorphous", "garbled", "muddled", "scrambled",
+)
 PALETTE = np.asarray([COLOURS[c] for c in COLOUR_NAMES], dtype=np.uint8)
 ZOOM = KINDS.index("zoom")
 
@@ -53,7 +59,7 @@ class TrainConfig:
     """Training schedule (seeded: the same config and data give the same weights on the same machine)."""
 
     model_name: str = "clipswarm-contour-rn64"
-    steps: int = 1500
+    steps: int = 3500
     batch_size: int = 256
     lr: float = 1.5e-3
     weight_decay: float = 0.1
@@ -66,6 +72,8 @@ class TrainConfig:
     junk_per_batch: int = 8
     #: Near misses per batch: convex hulls of concave objects and broken outlines (``samples.near_misses``).
     near_miss_per_batch: int = 8
+    #: Mined negatives per batch (``planner.training.mining``), each beside a positive of its word.
+    mined_per_batch: int = 24
 
 
 @dataclass
@@ -103,10 +111,21 @@ def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, se
 
 def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.ndarray], words: list[str],
                    icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator,
-                   misses: MaskPool | None = None):
-    """One class-unique batch: images (B, S, S, 3) uint8 and captions."""
-    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch - cfg.near_miss_per_batch
-    chosen = rng.choice(len(words), size=min(n_words, len(words)), replace=False)
+                   misses: MaskPool | None = None, mined=None):
+    """One class-unique batch: images (B, S, S, 3) uint8 and captions.
+
+    With ``mined`` negatives (:class:`planner.training.mining.Mined`), ``cfg.mined_per_batch`` of them
+    join the junk, and the word each was found for is always among the batch's words, so the loss
+    pushes that shape away from exactly the caption it fooled.
+    """
+    n_mined = min(cfg.mined_per_batch, len(mined.words)) if mined is not None and len(mined.words) else 0
+    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch - cfg.near_miss_per_batch - n_mined
+    rows_mined = rng.choice(len(mined.words), size=n_mined, replace=False) if n_mined else np.zeros(0, int)
+    index = {w: k for k, w in enumerate(words)}
+    forced = list(dict.fromkeys(index[mined.words[r]] for r in rows_mined if mined.words[r] in index))
+    rest = np.setdiff1d(np.arange(len(words)), forced)
+    chosen = np.concatenate([forced, rng.choice(rest, size=max(0, min(n_words, len(words)) - len(forced)),
+                                                replace=False)]).astype(int)
     rows, fills, captions = [], [], []
     for wi in chosen:
         w = words[wi]
@@ -140,6 +159,12 @@ def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.
         parts.append(colourise(misses.masks(rows_m), PALETTE[rng.integers(len(PALETTE), size=len(rows_m))], rng))
         n_junk += len(rows_m)
     captions += [str(c) for c in rng.choice(JUNK_CAPTIONS, size=n_junk, replace=False)]
+    if n_mined:
+        # In the searched word's colour, captioned like the prompt it fooled ("A red blob shape").
+        fill = mined.colours[rows_mined]
+        parts.append(colourise(mined.masks[rows_mined], PALETTE[fill], rng))
+        nouns = {c: list(rng.permutation(JUNK_NOUNS)) for c in set(fill.tolist())}
+        captions += [f"A {COLOUR_NAMES[c]} {nouns[c].pop()} shape" for c in fill.tolist()]
     return np.concatenate(parts), captions
 
 
@@ -157,14 +182,29 @@ def junk_images(n: int, size_px: int, rng: np.random.Generator, m: int = 30) -> 
     return render_formations(pts, alphas, PALETTE[rng.integers(len(PALETTE), size=n)], size_px)
 
 
+@dataclass(frozen=True)
+class RoundConfig:
+    """Hard-negative rounds after the base schedule: mine (``planner.training.mining``), then fine-tune."""
+
+    rounds: int = 0
+    steps: int = 400
+    lr: float = 5e-4
+    warmup_steps: int = 40
+
+
 def train(
     ds: SilhouetteDataset,
     config_dir: Path,
     cfg: TrainConfig = TrainConfig(),  # noqa: B008
     sample_cfg: SampleConfig = SampleConfig(),  # noqa: B008
     log: Callable[[str], None] | None = None,
+    round_cfg: RoundConfig = RoundConfig(rounds=0),  # noqa: B008
+    mine_cfg=None,
+    init_weights: Path | None = None,
 ):
-    """Train the embedded model from scratch on the ``train`` split; returns ``(model, history)``."""
+    """Train the embedded model from scratch on the ``train`` split, then run ``round_cfg.rounds``
+    hard-negative rounds; returns ``(model, history)`` (history rows carry their ``round``, 0 = base).
+    ``init_weights`` (a checkpoint of the same config) replaces the random start."""
     import torch
 
     from planner.torchcompat import import_open_clip
@@ -175,6 +215,11 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     open_clip.add_model_config(config_dir)
     model, _, preprocess = open_clip.create_model_and_transforms(cfg.model_name, pretrained=None)
+    if init_weights is not None:
+        from safetensors.torch import load_file
+
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                               for k, v in load_file(str(init_weights)).items()})
     tokenizer = open_clip.get_tokenizer(cfg.model_name)
     mean, std = _normalisation(preprocess)
     mean_t = torch.tensor(mean).view(1, 3, 1, 1)
@@ -197,31 +242,54 @@ def train(
         lr=cfg.lr, betas=(0.9, 0.98), eps=1e-6,
     )
     loss_fn = open_clip.ClipLoss()
-    history = []
-    model.train()
-    t_train = time.time()
-    for step in range(cfg.steps):
-        lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) * 0.5 * (1 + math.cos(math.pi * step / cfg.steps))
-        for g in opt.param_groups:
-            g["lr"] = lr
-        images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng, misses)
-        x = torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
-        x = (x - mean_t) / std_t
-        out = model(x, tokenizer(captions))
-        img_f, txt_f, scale = (out["image_features"], out["text_features"], out["logit_scale"]) if isinstance(
-            out, dict) else out[:3]
-        loss = loss_fn(img_f, txt_f, scale)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        with torch.no_grad():
-            model.logit_scale.clamp_(0, math.log(100))
-        if step % 50 == 0 or step == cfg.steps - 1:
-            rate = (step + 1) * cfg.batch_size / (time.time() - t_train)
-            history.append({"step": step, "loss": loss.item(), "lr": lr, "img_per_s": rate})
+    history: list[dict] = []
+
+    def fit(steps: int, peak_lr: float, warmup: int, round_no: int, mined=None) -> None:
+        model.train()
+        t_train = time.time()
+        for step in range(steps):
+            lr = peak_lr * min(1.0, (step + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * step / steps))
+            for g in opt.param_groups:
+                g["lr"] = lr
+            images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng, misses, mined)
+            x = torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
+            x = (x - mean_t) / std_t
+            out = model(x, tokenizer(captions))
+            img_f, txt_f, scale = (out["image_features"], out["text_features"], out["logit_scale"]) if isinstance(
+                out, dict) else out[:3]
+            loss = loss_fn(img_f, txt_f, scale)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                model.logit_scale.clamp_(0, math.log(100))
+            if step % 50 == 0 or step == steps - 1:
+                rate = (step + 1) * cfg.batch_size / (time.time() - t_train)
+                history.append({"round": round_no, "step": step, "loss": loss.item(), "lr": lr, "img_per_s": rate})
+                if log:
+                    log(f"round {round_no} step {step}/{steps} loss {loss.item():.3f} lr {lr:.2e} {rate:.0f} img/s")
+        model.eval()
+
+    fit(cfg.steps, cfg.lr, cfg.warmup_steps, 0)
+    if round_cfg.rounds:
+        from planner.training.mining import MineConfig, mine, scorer_for
+
+        mine_cfg = mine_cfg or MineConfig()
+        scorer = scorer_for(model, tokenizer, sample_cfg.image_px, mean, std)
+        bank = None
+        for r in range(1, round_cfg.rounds + 1):
+            t_m = time.time()
+            subset = [words[i] for i in rng.choice(len(words), size=min(mine_cfg.words_per_round, len(words)),
+                                                   replace=False)]
+            found = mine(scorer, ds, subset, ds.word_colours, mine_cfg, int(rng.integers(2**31)), log=log)
+            bank = found if bank is None else bank.extend(found)
+            history.append({"round": r, "mined": len(found.words), "kept": found.kept, "searched": found.searched,
+                            "bank": len(bank.words), "mine_s": round(time.time() - t_m, 1)})
             if log:
-                log(f"step {step}/{cfg.steps} loss {loss.item():.3f} lr {lr:.2e} {rate:.0f} img/s")
-    model.eval()
+                log(f"round {r}: {len(found.words)} negatives from {found.kept} formations of {found.searched} "
+                    f"words in {time.time() - t_m:.0f} s (bank {len(bank.words)})")
+            fit(round_cfg.steps, round_cfg.lr, round_cfg.warmup_steps, r, bank)
+            scorer._text_cache.clear()
     return model, history
 
 

@@ -20,7 +20,7 @@ from planner.search import (
 
 
 def test_initial_pool_holds_the_five_shapes_and_random_formations() -> None:
-    cfg = SearchConfig(population=100, shape_variants=3, drones=12, init_alpha=1.5)
+    cfg = SearchConfig(population=100, shape_variants=3, drones=12, init_alpha=1.5, library=0)
     pts, alphas, n_shapes = initial_pool(np.random.default_rng(0), cfg)
     assert pts.shape == (100, 12, 2) and n_shapes == 5 * 4
     assert (alphas == 1.5).all()
@@ -86,6 +86,40 @@ def test_config_validation_names_the_setting() -> None:
         SearchConfig(population=10, n_best=20).validate()
     with pytest.raises(InvalidInput, match="--subd-noise"):
         SearchConfig(subd_noise=-1).validate()
+    with pytest.raises(InvalidInput, match="--library"):
+        SearchConfig(library=2).validate()
+
+
+def test_library_outlines_join_the_initial_pool_as_outlined() -> None:
+    from planner.library import library_formations, load_library
+
+    outlines, words = load_library()
+    assert len(outlines) == len(words) > 500 and len(set(words)) > 300
+    cfg = SearchConfig(population=60, shape_variants=3, drones=24)
+    pts, alphas, n_given = initial_pool(np.random.default_rng(0), cfg)
+    assert len(pts) == 60 + len(outlines) and n_given == 5 * 4 + len(outlines)
+    lib_p, lib_a = library_formations(24)
+    assert np.array_equal(pts[20 : 20 + len(lib_p)], lib_p) and np.array_equal(alphas[20 : 20 + len(lib_p)], lib_a)
+    assert (alphas[n_given:] == cfg.init_alpha).all()
+    # each outline is drawn as itself: its contour at its own alpha covers the outline's area, not its hull
+    from shapely.geometry import Polygon
+
+    concave = [k for k, o in enumerate(outlines) if Polygon(o).area < 0.8 * Polygon(o).convex_hull.area]
+    assert len(concave) > 100
+    drawn_err, hull_err = [], []
+    for k in concave[:60]:
+        truth = Polygon(outlines[k])
+        drawn_err.append(Polygon(contour_ring(lib_p[k], float(lib_a[k]))).symmetric_difference(truth).area / truth.area)
+        hull_err.append(Polygon(contour_ring(lib_p[k], 0.0)).symmetric_difference(truth).area / truth.area)
+    assert min(hull_err) > 0.2  # concave: its hull is clearly another shape
+    assert np.mean(np.less(drawn_err, hull_err)) > 0.7 and np.median(drawn_err) < np.median(hull_err) - 0.05
+
+
+def test_a_missing_library_is_a_one_line_error(tmp_path) -> None:
+    from planner.library import library_formations
+
+    with pytest.raises(InvalidInput, match="--library 0"):
+        library_formations(30, tmp_path / "none.npz")
 
 
 def _plus_mask(size: int) -> np.ndarray:
@@ -104,7 +138,7 @@ def test_search_improves_a_known_objective_over_iterations() -> None:
         union = (masks | target).sum(axis=(1, 2))
         return inter / union
 
-    cfg = SearchConfig(population=120, iterations=12, n_best=12, drones=30)
+    cfg = SearchConfig(population=120, iterations=12, n_best=12, drones=30, library=0)
     out = run_search(iou, cfg, seed=0)
     best = [r.best for r in out.history]
     assert all(b >= a for a, b in zip(best, best[1:], strict=False))  # the best is kept

@@ -118,6 +118,9 @@ def test_masks_follow_the_outline(fake_cache: Path) -> None:
             assert 0.3 * full < mask.mean() < 1.3 * full  # about the star's own area, not its hull
 
 
+TINY_TRAIN = dict(batch_size=16, solids_per_batch=2, junk_per_batch=2, near_miss_per_batch=2, warmup_steps=2, lr=3e-3)
+
+
 def test_dataset_and_a_few_training_steps(fake_cache: Path, tmp_path: Path) -> None:
     import torch
 
@@ -133,7 +136,7 @@ def test_dataset_and_a_few_training_steps(fake_cache: Path, tmp_path: Path) -> N
     assert ds.word_colours["raindrop"] in (COLOUR_NAMES.index("blue"), COLOUR_NAMES.index("cyan"))
     assert ds.stats["near_duplicates_removed"] >= 1  # twemoji's heart is mdi's heart
 
-    tcfg = TrainConfig(steps=12, batch_size=16, solids_per_batch=2, junk_per_batch=2, near_miss_per_batch=2, warmup_steps=2, lr=3e-3)
+    tcfg = TrainConfig(steps=12, **TINY_TRAIN)
     model, history = train(ds, CONFIG_DIR, tcfg, SampleConfig(per_kind=(1, 1, 1, 1, 1)))
     assert history[0]["step"] == 0 and history[-1]["step"] == tcfg.steps - 1
     assert all(np.isfinite(h["loss"]) for h in history)
@@ -147,6 +150,48 @@ def test_dataset_and_a_few_training_steps(fake_cache: Path, tmp_path: Path) -> N
     with torch.inference_mode():
         a, b = model.encode_image(x), loaded.encode_image(x)
     assert torch.allclose(a, b, atol=0.05 * float(a.abs().max()))  # fp16 storage, same weights
+
+
+def test_hard_negative_rounds_mine_the_search_and_train_beside_the_fooled_word(fake_cache: Path) -> None:
+    from planner.embedded import CONFIG_DIR
+    from planner.training.mining import MineConfig, Mined
+    from planner.training.train import RoundConfig, TrainConfig, _caption_batch, build_pool, train
+
+    ds = build_dataset(fake_cache, DatasetConfig(sets=("mdi", "fa6-solid", "ph", "twemoji"), eval_sets=(),
+                                                 min_train_icons=2, min_icons_for_val=4, workers=1))
+    tcfg = TrainConfig(steps=4, mined_per_batch=4, **TINY_TRAIN)
+    scfg = SampleConfig(per_kind=(1, 1, 1, 1, 1))
+    # max_iou 1.01: every kept formation counts as a negative, so the round surely has some
+    mcfg = MineConfig(words_per_round=2, population=16, iterations=2, keep_per_word=3, max_iou=1.01)
+    model, history = train(ds, CONFIG_DIR, tcfg, scfg, None, RoundConfig(rounds=1, steps=3, warmup_steps=1), mcfg)
+    rounds = [h for h in history if "mined" in h]
+    assert len(rounds) == 1 and rounds[0]["searched"] == 2 and 0 < rounds[0]["mined"] <= 2 * 3
+    assert [h["step"] for h in history if h["round"] == 1 and "step" in h] == [0, 2]
+
+    # a batch with mined negatives holds each one's word and captions it like the prompt it fooled
+    words = ds.vocabulary("train")
+    idx = ds.indices("train")
+    pool = build_pool(ds, idx, scfg, 0)
+    rows_of = {int(i): np.flatnonzero(pool.icon == i) for i in idx}
+    icons_of = {w: np.asarray([i for i in idx if ds.words[i] == w]) for w in words}
+    mined = Mined(np.ones((3, 64, 64), bool), ["heart", "star", "heart"], np.array([0, 3, 0]), np.zeros(3), 2, 3)
+    cfg = TrainConfig(batch_size=12, solids_per_batch=2, junk_per_batch=2, near_miss_per_batch=0, mined_per_batch=3)
+    images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, np.random.default_rng(0), None, mined)
+    assert len(images) == len(captions) == 4 + 2 + 2 + 3 and len(set(captions)) == len(captions)
+    assert sum(c.startswith(f"A {COLOUR_NAMES[0]} ") and c.endswith(" shape") for c in captions[-3:]) == 2
+    word_captions = " ".join(captions[:4])
+    assert "heart" in word_captions and "star" in word_captions
+
+
+def test_library_keeps_typical_distinct_outlines() -> None:
+    from planner.training.library import typical
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    near = square + [[0.02, 0.0], [0.0, 0.0], [0.0, 0.03], [0.0, 0.0]]
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]])
+    picked = typical([tri, square, near, square * 1.1], per_word=2)
+    assert picked[0] in (1, 2, 3) and 0 in picked  # a square-like one first, then the distinct triangle
+    assert typical([square], per_word=2) == [0]
 
 
 def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:

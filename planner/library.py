@@ -1,0 +1,81 @@
+"""The shape library: outlines of named silhouettes that join the search's initial pool F⁰.
+
+The paper seeds F⁰ with 5 predefined shapes (rhombus, triangles, hexagon, square) and random
+formations. The library widens F_Δ to the outlines the embedded scorer was trained on: up to two
+typical silhouettes per training word (``python -m planner.training.library`` picks and writes
+them). The outlines carry no names into the search: CLIP alone decides which of them, if any,
+fits the prompt, and the search refines from there like from any other formation. With
+``--library 0`` the search is the paper's.
+
+File: ``planner/embedded/shape-library.npz`` with ``outlines`` (K, P, 2) float16 (closed, counter-
+clockwise, unit square, longer side :data:`SPAN`, evenly spaced points) and ``words`` (K,) str
+(provenance only).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from planner.contour import resample_closed
+from planner.errors import InvalidInput
+
+LIBRARY_PATH = Path(__file__).resolve().parent / "embedded" / "shape-library.npz"
+#: Points stored per outline and the share of the unit square an outline's longer side spans.
+STORED_POINTS = 96
+SPAN = 0.9
+
+
+@lru_cache(maxsize=4)
+def _load(path: str, mtime_ns: int) -> tuple[np.ndarray, tuple[str, ...]]:
+    with np.load(path, allow_pickle=False) as z:
+        return z["outlines"].astype(np.float64), tuple(str(w) for w in z["words"])
+
+
+def load_library(path: Path = LIBRARY_PATH) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The stored outlines (K, P, 2) and their words; a missing or broken file is a one-line error."""
+    try:
+        return _load(str(path), path.stat().st_mtime_ns)
+    except (OSError, KeyError, ValueError) as exc:
+        raise InvalidInput(f"shape library {path} is unreadable ({exc}); rebuild it with "
+                           "`python -m planner.training.library` or search with --library 0") from exc
+
+
+@lru_cache(maxsize=8)
+def _formations(path: str, mtime_ns: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    from planner.alpha import alpha_limit
+
+    outlines, _ = _load(path, mtime_ns)
+    pts = np.stack([resample_closed(o, m, start=0) for o in outlines])
+    return pts, np.array([alpha_limit(p) for p in pts])
+
+
+def library_formations(m: int, path: Path = LIBRARY_PATH) -> tuple[np.ndarray, np.ndarray]:
+    """Every outline as a formation of ``m`` robots evenly on it, with the α that draws it (its α_f):
+    points (K, m, 2) and alphas (K,). Read-only views of a cache: copy before changing."""
+    load_library(path)  # one clear error for a missing file
+    return _formations(str(path), path.stat().st_mtime_ns, m)
+
+
+def library_digest(path: Path = LIBRARY_PATH) -> str:
+    """Digest of the library file (part of the plan cache key, so a rebuilt library is searched anew)."""
+    from planner.scorers import file_digest
+
+    st = path.stat() if path.is_file() else None
+    return file_digest(str(path), st.st_size, st.st_mtime_ns) if st else "missing"
+
+
+def normalise_outline(ring: np.ndarray, points: int = STORED_POINTS) -> np.ndarray:
+    """A closed ring resampled to ``points`` evenly spaced points, centred, longer side :data:`SPAN`."""
+    pts = resample_closed(np.asarray(ring, dtype=np.float64), points, start=0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return (pts - (lo + hi) / 2) / max(float((hi - lo).max()), 1e-9) * SPAN + 0.5
+
+
+def save_library(outlines: np.ndarray, words: list[str], path: Path = LIBRARY_PATH) -> None:
+    """Write the library atomically."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, outlines=np.asarray(outlines, dtype=np.float16), words=np.asarray(words))
+    tmp.replace(path)
