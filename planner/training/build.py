@@ -2,7 +2,8 @@
 
     .venv/bin/python -m planner.training.build            # writes planner/embedded/<name>.safetensors
 
-Seeded; about 25-35 minutes on 2 shared CPU cores (the download takes seconds, the dataset 1.5 minutes). The dataset is cached in
+Seeded; about 48 minutes on 2 CPU cores (the download takes seconds, the dataset 1.5 minutes, the base
+model 29, the two hard-negative rounds 17; a cached base model skips its 29). The dataset is cached in
 ``--cache`` (default ``~/.cache/clipswarm``); npm must be on PATH for the first run.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -92,6 +94,16 @@ def dataset_path(cache: Path, dcfg: DatasetConfig) -> Path:
     return cache / f"dataset-{_dataset_key(dcfg)}.pkl"
 
 
+def base_path(cache: Path, model_config: Path, dcfg: DatasetConfig, tcfg: TrainConfig, scfg: SampleConfig) -> Path:
+    """Where the base model (before the hard-negative rounds) is cached: keyed by the dataset and
+    every config that shapes it (edit the code of the schedule itself and delete the file)."""
+    import hashlib
+
+    h = hashlib.sha256(model_config.read_bytes())
+    h.update(repr((_dataset_key(dcfg), dataclasses.asdict(tcfg), dataclasses.asdict(scfg))).encode())
+    return cache / f"base-{tcfg.model_name}-{h.hexdigest()[:12]}.safetensors"
+
+
 def cached_dataset(cache: Path, dcfg: DatasetConfig = DatasetConfig()):  # noqa: B008
     """The dataset built with ``dcfg``, from the cache when it is there (built and cached otherwise)."""
     from planner.training.dataset import SilhouetteDataset, build_dataset
@@ -106,7 +118,8 @@ def cached_dataset(cache: Path, dcfg: DatasetConfig = DatasetConfig()):  # noqa:
 
 
 def run(args: argparse.Namespace, out: Path, log) -> dict:
-    """Build the dataset, train, evaluate on the validation split and save; returns the sidecar metadata."""
+    """Build the dataset, train the base model (or take it from the cache), run the hard-negative
+    rounds on it and save; returns the sidecar metadata."""
     from planner.training.train import config_dict, save_checkpoint, train
 
     t0 = time.time()
@@ -125,7 +138,19 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
     scfg = SampleConfig()
     rcfg = RoundConfig(rounds=args.rounds, steps=args.round_steps)
     mcfg = MineConfig(words_per_round=args.mine_words)
-    model, history = train(ds, args.config_dir, tcfg, scfg, log, rcfg, mcfg)
+    base = base_path(args.cache, args.config_dir / f"{args.name}.json", dcfg, tcfg, scfg)
+    if base.is_file():
+        history = json.loads(base.with_suffix(".json").read_text(encoding="utf-8"))["history"]
+        if log:
+            log(f"base model from the cache: {base.name}")
+    else:
+        model, history = train(ds, args.config_dir, tcfg, scfg, log)
+        base.parent.mkdir(parents=True, exist_ok=True)
+        save_checkpoint(model, base, {"history": history})
+    # Stage 2 always starts from the stored base, so a cached base and a fresh one give the same result.
+    model, more = train(ds, args.config_dir, dataclasses.replace(tcfg, steps=0), scfg, log, rcfg, mcfg,
+                        init_weights=base)
+    history = history + more
     meta = {
         "model": args.name,
         "config": config_dict(tcfg, scfg) | {"rounds": dataclasses.asdict(rcfg), "mining": dataclasses.asdict(mcfg)},

@@ -29,7 +29,7 @@ from planner.training.judge import SilhouetteJudge
 class MineConfig:
     """How hard each round looks for over-rated shapes."""
 
-    words_per_round: int = 240
+    words_per_round: int = 160
     population: int = 200
     iterations: int = 8
     #: Distinct formations kept per search (the best ones it evaluated).

@@ -186,8 +186,8 @@ def junk_images(n: int, size_px: int, rng: np.random.Generator, m: int = 30) -> 
 class RoundConfig:
     """Hard-negative rounds after the base schedule: mine (``planner.training.mining``), then fine-tune."""
 
-    rounds: int = 0
-    steps: int = 400
+    rounds: int = 2
+    steps: int = 300
     lr: float = 5e-4
     warmup_steps: int = 40
 
