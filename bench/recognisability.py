@@ -6,8 +6,8 @@ fluent-emoji-high-contrast, openmoji: never used for training or model selection
 the paper's 50 test words (the 48 that have one). Prints the per-word table and top-1 / top-5 beside two references
 judged the same way:
 
-* ``5 shapes``: the best of the paper's 5 predefined shapes for each word (by the same scorer's
-  similarity, as paper_assess's baseline), the answer of a planner that only picks a template;
+* ``5 shapes``: for each word the one of the paper's 5 predefined shapes that the judge itself
+  ranks best (an oracle pick), the answer of a planner that only picks a template;
 * ``train icons``: each word's own *training* silhouettes resampled to M drones, the answer of a
   planner that found a perfect training silhouette (the ceiling of this judge).
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         run_v.append([judge.judge(np.asarray(by_word[w]["points"]), w) for w in judged])
 
     names = [p.stem for p in args.assess_json]
-    print(f"{len(judged)} of {len(words)} words have reserved silhouettes ({len(judge._owner)} of them)")
+    print(f"{len(judged)} of {len(words)} words have reserved silhouettes ({judge.silhouettes} of them)")
     print(f"{'word':<12}" + "".join(f"{n[:18]:>20}" for n in names) + f"{'best 5-shape':>20}{'train icon':>20}")
     for k, w in enumerate(judged):
         cells = [f"{v[k].rank:>4} {v[k].iou:.2f} {v[k].best_word[:9]:<9}" for v in run_v]

@@ -29,6 +29,14 @@ def resample_closed(ring: np.ndarray, m: int, start: int | None = None) -> np.nd
     return np.column_stack([x, y])
 
 
+def fit_centred(points: np.ndarray, span: float) -> np.ndarray:
+    """Points (K, 2) moved and scaled uniformly so their bounding box is centred in the unit square
+    with its longer side ``span`` (a shape's position and size taken out, its proportions kept)."""
+    pts = np.asarray(points, dtype=np.float64)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return (pts - (lo + hi) / 2) / max(float((hi - lo).max()), 1e-9) * span + 0.5
+
+
 def gap_ratio(ring: np.ndarray, m: int, skip: int = 3) -> float:
     """How legible ``m`` drones evenly spaced on ``ring`` are: the smallest distance between two drones
     at least ``skip`` places apart along the contour, over the spacing of neighbours.

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.contour import resample_closed
+from planner.contour import fit_centred, resample_closed
 from planner.errors import InvalidInput
 
 LIBRARY_PATH = Path(__file__).resolve().parent / "embedded" / "shape-library.npz"
@@ -69,9 +69,7 @@ def library_digest(path: Path = LIBRARY_PATH) -> str:
 
 def normalise_outline(ring: np.ndarray, points: int = STORED_POINTS) -> np.ndarray:
     """A closed ring resampled to ``points`` evenly spaced points, centred, longer side :data:`SPAN`."""
-    pts = resample_closed(np.asarray(ring, dtype=np.float64), points, start=0)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    return (pts - (lo + hi) / 2) / max(float((hi - lo).max()), 1e-9) * SPAN + 0.5
+    return fit_centred(resample_closed(np.asarray(ring, dtype=np.float64), points, start=0), SPAN)
 
 
 def save_library(outlines: np.ndarray, words: list[str], path: Path = LIBRARY_PATH) -> None:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from planner.training.dataset import DatasetConfig
 from planner.training.icons import default_cache_dir
-from planner.training.samples import SampleConfig
 from planner.training.mining import MineConfig
+from planner.training.samples import SampleConfig
 from planner.training.train import RoundConfig, TrainConfig
 
 EMBEDDED_DIR = Path(__file__).resolve().parents[1] / "embedded"

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw
 
+from planner.contour import fit_centred
+
 #: Side of the judge's masks in pixels and the share of it the longer side of a shape spans.
 MASK_PX = 64
 SPAN = 0.9
@@ -28,15 +30,13 @@ SPAN = 0.9
 def normalised_mask(ring: np.ndarray, size_px: int = MASK_PX, mirror: bool = False) -> np.ndarray:
     """A closed polygon (K, 2) in any frame (y up) filled into a (size, size) bool mask, centred, longer side ``SPAN``."""
     pts = np.asarray(ring, dtype=np.float64)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    span = float((hi - lo).max())
-    if span <= 0:
+    if float((pts.max(axis=0) - pts.min(axis=0)).max()) <= 0:
         return np.zeros((size_px, size_px), dtype=bool)
-    pts = (pts - (lo + hi) / 2) / span * SPAN
+    pts = fit_centred(pts, SPAN)
     if mirror:
-        pts[:, 0] = -pts[:, 0]
-    px = (pts[:, 0] + 0.5) * size_px
-    py = (0.5 - pts[:, 1]) * size_px
+        pts[:, 0] = 1.0 - pts[:, 0]
+    px = pts[:, 0] * size_px
+    py = (1.0 - pts[:, 1]) * size_px
     img = Image.new("L", (size_px, size_px), 0)
     ImageDraw.Draw(img).polygon(list(zip(px.tolist(), py.tolist(), strict=True)), fill=255)
     return np.asarray(img) >= 128
@@ -69,6 +69,11 @@ class SilhouetteJudge:
         self._masks = np.stack(masks)
         self._area = self._masks.sum(axis=1).astype(np.float64)
         self._owner = np.asarray(owner)
+
+    @property
+    def silhouettes(self) -> int:
+        """How many reference silhouettes the judge holds."""
+        return len(self._owner)
 
     @classmethod
     def from_dataset(cls, ds, split: str = "eval", words: Iterable[str] | None = None) -> SilhouetteJudge:

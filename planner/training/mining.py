@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.colours import COLOURS
+from planner.colours import COLOUR_NAMES, COLOURS
 from planner.scorers import Scorer
 from planner.search import SearchConfig, run_search
 from planner.shape import clip_objective, make_prompt
@@ -64,8 +64,8 @@ def scorer_for(model, tokenizer, image_size: int, mean, std) -> Scorer:
     return Scorer(id="training", model=model, tokenizer=tokenizer, image_size=image_size, mean=mean, std=std)
 
 
-def _top_distinct(points: np.ndarray, alphas: np.ndarray, scores: np.ndarray, masks: np.ndarray,
-                  k: int, min_distance: float) -> list[int]:
+def _top_distinct(scores: np.ndarray, masks: np.ndarray, k: int, min_distance: float) -> list[int]:
+    """Indices of the ``k`` best-scoring non-empty masks, each at least ``min_distance`` (1 - IoU) from the others."""
     order = np.argsort(scores)[::-1]
     chosen: list[int] = []
     flat = masks.reshape(len(masks), -1).astype(np.float32)
@@ -89,7 +89,6 @@ def _top_distinct(points: np.ndarray, alphas: np.ndarray, scores: np.ndarray, ma
 def mine(scorer: Scorer, ds, words: list[str], word_colours: dict[str, int], cfg: MineConfig, seed: int,
          min_gap: float = SearchConfig.min_gap, log: Callable[[str], None] | None = None) -> Mined:
     """One round: search each word with ``scorer``, return the kept formations that are not the word."""
-    from planner.colours import COLOUR_NAMES
     from planner.render import render_contours
 
     rng = np.random.default_rng(seed)
@@ -122,7 +121,7 @@ def mine(scorer: Scorer, ds, words: list[str], word_colours: dict[str, int], cfg
         pts, alp, sc = np.concatenate(seen_pts), np.concatenate(seen_alpha), np.concatenate(seen_score)
         images, rings = render_contours(pts, alp, (0, 0, 0), scorer.image_size)
         masks = images[..., 0] < 128
-        chosen = _top_distinct(pts, alp, sc, masks, cfg.keep_per_word, cfg.min_distance)
+        chosen = _top_distinct(sc, masks, cfg.keep_per_word, cfg.min_distance)
         kept_total += len(chosen)
         for i in chosen:
             if rings[i] is None:

@@ -275,12 +275,13 @@ def train(
         from planner.training.mining import MineConfig, mine, scorer_for
 
         mine_cfg = mine_cfg or MineConfig()
-        scorer = scorer_for(model, tokenizer, sample_cfg.image_px, mean, std)
         bank = None
         for r in range(1, round_cfg.rounds + 1):
             t_m = time.time()
             subset = [words[i] for i in rng.choice(len(words), size=min(mine_cfg.words_per_round, len(words)),
                                                    replace=False)]
+            # a fresh scorer each round: its text embeddings belong to the model as it is now
+            scorer = scorer_for(model, tokenizer, sample_cfg.image_px, mean, std)
             found = mine(scorer, ds, subset, ds.word_colours, mine_cfg, int(rng.integers(2**31)), log=log)
             bank = found if bank is None else bank.extend(found)
             history.append({"round": r, "mined": len(found.words), "kept": found.kept, "searched": found.searched,
@@ -289,7 +290,6 @@ def train(
                 log(f"round {r}: {len(found.words)} negatives from {found.kept} formations of {found.searched} "
                     f"words in {time.time() - t_m:.0f} s (bank {len(bank.words)})")
             fit(round_cfg.steps, round_cfg.lr, round_cfg.warmup_steps, r, bank)
-            scorer._text_cache.clear()
     return model, history
 
 
