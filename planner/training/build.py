@@ -44,6 +44,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="hard-negative rounds after the base schedule (mine the search's over-rated shapes, fine-tune)")
     p.add_argument("--round-steps", type=int, default=r.steps, help="fine-tuning steps per round")
     p.add_argument("--mine-words", type=int, default=m.words_per_round, help="training words searched per round")
+    p.add_argument("--cuts", type=int, default=r.cuts,
+                   help="training outlines with a slot or wedge cut into them, made per round as negatives")
     p.add_argument("--seed", type=int, default=t.seed, help="seed of the split, the samples and the weights")
     p.add_argument("--threads", type=int, default=t.threads, help="torch threads")
     p.add_argument("--limit-per-set", type=int, default=d.limit_per_set,
@@ -62,8 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.steps < 1 or args.batch_size < 8:
         print("build: --steps must be >= 1 and --batch-size >= 8", file=sys.stderr)
         return 2
-    if args.rounds < 0 or args.round_steps < 1 or args.mine_words < 1:
-        print("build: --rounds must be >= 0, --round-steps and --mine-words >= 1", file=sys.stderr)
+    if args.rounds < 0 or args.round_steps < 1 or args.mine_words < 1 or args.cuts < 0:
+        print("build: --rounds and --cuts must be >= 0, --round-steps and --mine-words >= 1", file=sys.stderr)
         return 2
     if not (args.config_dir / f"{args.name}.json").is_file():
         print(f"build: no model config {args.config_dir / (args.name + '.json')}", file=sys.stderr)
@@ -136,7 +138,7 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
     tcfg = TrainConfig(model_name=args.name, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                        seed=args.seed, threads=args.threads)
     scfg = SampleConfig()
-    rcfg = RoundConfig(rounds=args.rounds, steps=args.round_steps)
+    rcfg = RoundConfig(rounds=args.rounds, steps=args.round_steps, cuts=args.cuts)
     mcfg = MineConfig(words_per_round=args.mine_words)
     base = base_path(args.cache, args.config_dir / f"{args.name}.json", dcfg, tcfg, scfg)
     if base.is_file():

@@ -17,7 +17,7 @@ PREPOSITIONS = frozenset(
 #: Tokens dropped from a name (style, framing, direction, colour, size, number).
 MODIFIERS = frozenset(
     "outline outlined fill filled variant alt solid rounded sharp left right up down "
-    "small big large off plus minus simple thin bold light dark medium multiple face emoji symbol sign icon "
+    "small big large simple thin bold light dark medium multiple face emoji symbol sign icon "
     "shape full new whole other two one three four 2 3 red green blue yellow orange black white purple brown "
     "pink grey gray gold golden silver cute happy sad angry filled2 flat front side top bottom back round "
     "tilted horizontal vertical".split()
@@ -42,6 +42,11 @@ REJECT = frozenset(
     "button buttons toggle switch checkbox radio slider kbd mark exclamation question location place "
     "navigation route directions ab test testing half quarter".split()
 )
+#: A name holding any of these tokens is the object with a part cut away or an overlay cut into it
+#: (mdi's ``heart-minus`` has a notch where the minus sign sits; ``broken-heart``, ``chewed-heart``,
+#: ``egg-crack``): as a positive it teaches the scorer that a slot in a shape is still the shape, and
+#: the formation search then cuts slots into everything.
+DAMAGED = frozenset("plus minus off remove broken crack cracked chewed bite bitten bleeding inside".split())
 #: Whole-name homonyms per set (the Apple logo, not the fruit).
 REJECT_NAMES = frozenset({("mdi", "apple"), ("openmoji", "apple"), ("ph", "apple-logo-fill")})
 #: Multi-token names that are one concept.
@@ -151,7 +156,7 @@ def head_word(set_name: str, name: str) -> str | None:
     if name in ("orange", "orange-fruit"):
         return "orange"  # the fruit (the colour is only ever a modifier)
     tokens = name.lower().split("-")
-    if any(t in REJECT for t in tokens):
+    if any(t in REJECT or t in DAMAGED for t in tokens):
         return None
     if len(tokens) > 1 and any(t in FRAMES for t in tokens):
         return None

@@ -151,6 +151,60 @@ def near_misses(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -
     return imgs[..., 0] < 128
 
 
+def cut_outline(ring: np.ndarray, rng: np.random.Generator, cfg: SampleConfig) -> np.ndarray | None:
+    """The outline with a slot or wedge cut into it, drawn as the search draws a formation of 30
+    robots evenly on the cut outline (the one polygon at α_f): (S, S) bool, or ``None`` where the cut
+    leaves no usable outline or does not show in the drawing.
+
+    The formation search's favourite trick with a small scorer is a narrow cut into a plausible
+    outline (a heart with a slot, a balloon with a bite): the cut outline scores higher than the
+    clean one though a person sees a damaged shape. These are the negatives that teach otherwise.
+    The cut starts at a random point of the outline and runs towards the centroid for 30-60 % of the
+    way, 0.10-0.22 wide at the outline (a slot) or tapering to a point (a wedge); it must remove at
+    least 5 % of the drawn shape, so a negative never looks like the clean outline.
+    """
+    from shapely.geometry import Polygon
+
+    from planner.render import render_contours
+
+    placed = place(ring, rng, cfg)
+    poly = Polygon(placed)
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    edge = resample_closed(placed, 200, start=0)
+    p = edge[int(rng.integers(len(edge)))]
+    d = np.asarray(poly.centroid.coords[0]) - p
+    dist = float(np.linalg.norm(d))
+    if dist < 1e-6:
+        return None
+    d /= dist
+    n = np.array([-d[1], d[0]])
+    tip = p + dist * rng.uniform(0.3, 0.6) * d
+    w0 = rng.uniform(0.10, 0.22) / 2
+    w1 = w0 if rng.random() < 0.5 else w0 * rng.uniform(0.0, 0.3)
+    start = p - 0.1 * d  # begins outside the outline
+    rest = poly.difference(Polygon([start + w0 * n, tip + w1 * n, tip - w1 * n, start - w0 * n]))
+    if rest.is_empty:
+        return None
+    if rest.geom_type != "Polygon":
+        rest = max(rest.geoms, key=lambda g: g.area)
+    if rest.area < 0.4 * poly.area:
+        return None
+    outline = np.asarray(rest.exterior.coords)[:-1]
+    k = int(rng.integers(len(outline)))
+    cut_pts = resample_closed(outline, 30, start=k)
+    clean_pts = resample_closed(placed, 30, start=0)
+    both = np.stack([cut_pts, clean_pts])
+    images, rings = render_contours(both, np.array([alpha_limit(cut_pts), alpha_limit(clean_pts)]), (0, 0, 0),
+                                    cfg.image_px)
+    if rings[0] is None:
+        return None
+    cut, clean = images[0, ..., 0] < 128, images[1, ..., 0] < 128
+    if (clean & ~cut).sum() < 0.05 * max(int(clean.sum()), 1):
+        return None
+    return cut
+
+
 def colourise(masks: np.ndarray, rgb: np.ndarray, rng: np.random.Generator, jitter: int = 10) -> np.ndarray:
     """Masks (B, S, S) bool and fill colours (B, 3) uint8 -> images (B, S, S, 3) uint8 on white."""
     rgb = rgb.astype(np.int16) + rng.integers(-jitter, jitter + 1, size=rgb.shape)

@@ -24,7 +24,7 @@ import numpy as np
 from planner.colours import COLOUR_NAMES, COLOURS
 from planner.training.dataset import SilhouetteDataset
 from planner.training.names import caption_words
-from planner.training.samples import KINDS, SampleConfig, colourise, masks_for, near_misses
+from planner.training.samples import KINDS, SampleConfig, colourise, cut_outline, masks_for, near_misses
 
 COLOUR_TEMPLATES: tuple[str, ...] = (
     "A {c} {w} shape",
@@ -59,7 +59,7 @@ class TrainConfig:
     """Training schedule (seeded: the same config and data give the same weights on the same machine)."""
 
     model_name: str = "clipswarm-contour-rn64"
-    steps: int = 3500
+    steps: int = 4000
     batch_size: int = 256
     lr: float = 1.5e-3
     weight_decay: float = 0.1
@@ -111,18 +111,22 @@ def build_pool(ds: SilhouetteDataset, indices: np.ndarray, cfg: SampleConfig, se
 
 def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.ndarray], words: list[str],
                    icons_of: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator,
-                   misses: MaskPool | None = None, mined=None):
+                   misses: MaskPool | None = None, mined=None, cuts=None,
+                   cuts_per_batch: int = 0):
     """One class-unique batch: images (B, S, S, 3) uint8 and captions.
 
     With ``mined`` negatives (:class:`planner.training.mining.Mined`), ``cfg.mined_per_batch`` of them
     join the junk, and the word each was found for is always among the batch's words, so the loss
-    pushes that shape away from exactly the caption it fooled.
+    pushes that shape away from exactly the caption it fooled. ``cuts`` (the same kind of bank, from
+    :func:`cut_bank`) adds ``cuts_per_batch`` cut outlines the same way.
     """
-    n_mined = min(cfg.mined_per_batch, len(mined.words)) if mined is not None and len(mined.words) else 0
-    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch - cfg.near_miss_per_batch - n_mined
-    rows_mined = rng.choice(len(mined.words), size=n_mined, replace=False) if n_mined else np.zeros(0, int)
+    negatives = [(bank, min(n, len(bank.words))) for bank, n in ((mined, cfg.mined_per_batch), (cuts, cuts_per_batch))
+                 if bank is not None and len(bank.words) and n > 0]
+    picked = [(bank, rng.choice(len(bank.words), size=n, replace=False)) for bank, n in negatives]
+    n_neg = sum(len(r) for _, r in picked)
+    n_words = cfg.batch_size - cfg.solids_per_batch - cfg.junk_per_batch - cfg.near_miss_per_batch - n_neg
     index = {w: k for k, w in enumerate(words)}
-    forced = list(dict.fromkeys(index[mined.words[r]] for r in rows_mined if mined.words[r] in index))
+    forced = list(dict.fromkeys(index[bank.words[r]] for bank, rows in picked for r in rows if bank.words[r] in index))
     rest = np.setdiff1d(np.arange(len(words)), forced)
     chosen = np.concatenate([forced, rng.choice(rest, size=max(0, min(n_words, len(words)) - len(forced)),
                                                 replace=False)]).astype(int)
@@ -159,13 +163,37 @@ def _caption_batch(ds: SilhouetteDataset, pool: MaskPool, rows_of: dict[int, np.
         parts.append(colourise(misses.masks(rows_m), PALETTE[rng.integers(len(PALETTE), size=len(rows_m))], rng))
         n_junk += len(rows_m)
     captions += [str(c) for c in rng.choice(JUNK_CAPTIONS, size=n_junk, replace=False)]
-    if n_mined:
+    if picked:
         # In the searched word's colour, captioned like the prompt it fooled ("A red blob shape").
-        fill = mined.colours[rows_mined]
-        parts.append(colourise(mined.masks[rows_mined], PALETTE[fill], rng))
+        fill = np.concatenate([bank.colours[rows] for bank, rows in picked])
+        parts.append(colourise(np.concatenate([bank.masks[rows] for bank, rows in picked]), PALETTE[fill], rng))
         nouns = {c: list(rng.permutation(JUNK_NOUNS)) for c in set(fill.tolist())}
         captions += [f"A {COLOUR_NAMES[c]} {nouns[c].pop()} shape" for c in fill.tolist()]
     return np.concatenate(parts), captions
+
+
+def cut_bank(ds: SilhouetteDataset, indices: np.ndarray, n: int, sample_cfg: SampleConfig,
+             rng: np.random.Generator, tries: int = 4):
+    """``n`` training outlines (drawn at random) with a cut into them (:func:`planner.training.samples.cut_outline`),
+    as a bank of negatives for their words, each in its word's colour (a random one where none is known)."""
+    from planner.training.mining import Mined
+
+    masks, out_words, colours = [], [], []
+    for i in rng.choice(indices, size=n, replace=len(indices) < n):
+        for _ in range(tries):
+            mask = cut_outline(ds.rings[i], rng, sample_cfg)
+            if mask is not None:
+                break
+        if mask is None:
+            continue
+        w = ds.words[i]
+        c = ds.word_colours.get(w, -1)
+        masks.append(mask)
+        out_words.append(w)
+        colours.append(c if c >= 0 else int(rng.integers(len(COLOUR_NAMES))))
+    s = sample_cfg.image_px
+    return Mined(np.asarray(masks, dtype=bool).reshape(-1, s, s), out_words, np.asarray(colours, dtype=np.int64),
+                 np.zeros(len(masks)), n, len(masks))
 
 
 def junk_images(n: int, size_px: int, rng: np.random.Generator, m: int = 30) -> np.ndarray:
@@ -190,6 +218,9 @@ class RoundConfig:
     steps: int = 300
     lr: float = 5e-4
     warmup_steps: int = 40
+    #: Cut outlines made per round (:func:`cut_bank`), beside the mined negatives, and used per batch.
+    cuts: int = 800
+    cuts_per_batch: int = 16
 
 
 def train(
@@ -244,14 +275,15 @@ def train(
     loss_fn = open_clip.ClipLoss()
     history: list[dict] = []
 
-    def fit(steps: int, peak_lr: float, warmup: int, round_no: int, mined=None) -> None:
+    def fit(steps: int, peak_lr: float, warmup: int, round_no: int, mined=None, cuts=None) -> None:
         model.train()
         t_train = time.time()
         for step in range(steps):
             lr = peak_lr * min(1.0, (step + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * step / steps))
             for g in opt.param_groups:
                 g["lr"] = lr
-            images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng, misses, mined)
+            images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, cfg, rng, misses, mined, cuts,
+                                              round_cfg.cuts_per_batch)
             x = torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
             x = (x - mean_t) / std_t
             out = model(x, tokenizer(captions))
@@ -289,7 +321,8 @@ def train(
             if log:
                 log(f"round {r}: {len(found.words)} negatives from {found.kept} formations of {found.searched} "
                     f"words in {time.time() - t_m:.0f} s (bank {len(bank.words)})")
-            fit(round_cfg.steps, round_cfg.lr, round_cfg.warmup_steps, r, bank)
+            cuts = cut_bank(ds, train_idx, round_cfg.cuts, sample_cfg, rng) if round_cfg.cuts else None
+            fit(round_cfg.steps, round_cfg.lr, round_cfg.warmup_steps, r, bank, cuts)
     return model, history
 
 

@@ -71,6 +71,10 @@ def test_head_words_drop_homonyms_and_map_synonyms() -> None:
     assert head_word("ph", "paper-plane-fill") is None
     assert head_word("mdi", "sine-wave") is None
     assert head_word("mdi", "star-circle") is None  # a badge: the outline is the disc
+    assert head_word("mdi", "heart-minus") is None  # a notch cut where the minus sign sits
+    assert head_word("game-icons", "broken-heart") is None
+    assert head_word("tabler", "egg-cracked-filled") is None
+    assert head_word("mdi", "heart-outline") == "heart"
     assert head_word("twemoji", "droplet") == "raindrop"
     assert head_word("ph", "airplane-fill") == "plane"
     assert head_word("mdi", "home-variant") == "house"
@@ -181,6 +185,48 @@ def test_hard_negative_rounds_mine_the_search_and_train_beside_the_fooled_word(f
     assert sum(c.startswith(f"A {COLOUR_NAMES[0]} ") and c.endswith(" shape") for c in captions[-3:]) == 2
     word_captions = " ".join(captions[:4])
     assert "heart" in word_captions and "star" in word_captions
+
+
+def test_cut_outlines_remove_a_visible_part_and_join_the_batch_beside_their_word(fake_cache: Path) -> None:
+    from planner.alpha import alpha_limit
+    from planner.contour import resample_closed
+    from planner.render import render_contours
+    from planner.training.samples import cut_outline
+    from planner.training.train import TrainConfig, _caption_batch, build_pool, cut_bank
+
+    # a disc: every kept cut takes a visible part away, at most 60 %
+    t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    disc = 0.5 + 0.5 * np.c_[np.cos(t), np.sin(t)]  # span 1, as `place` scales it: drawn where the cut one is
+    cfg = SampleConfig(rotate_deg=0.0, scale_range=(1.0, 1.0))
+    pts = resample_closed(disc, 30, start=0)
+    clean = render_contours(pts[None], np.array([alpha_limit(pts)]), (0, 0, 0), 64)[0][0, ..., 0] < 128
+    rng = np.random.default_rng(3)
+    cuts = [m for m in (cut_outline(disc, rng, cfg) for _ in range(20)) if m is not None]
+    assert len(cuts) >= 10
+    for m in cuts:
+        assert m.shape == (64, 64) and m.dtype == bool
+        assert 0.4 * clean.sum() <= m.sum() <= 0.98 * clean.sum()
+        assert (clean & ~m).sum() >= 0.04 * clean.sum()  # 5 % gone, less the redrawn 30-gon's own pixels
+
+    ds = build_dataset(fake_cache, DatasetConfig(sets=("mdi", "fa6-solid", "ph", "twemoji"), eval_sets=(),
+                                                 min_train_icons=2, min_icons_for_val=4, workers=1))
+    idx = ds.indices("train")
+    bank = cut_bank(ds, idx, 12, SampleConfig(), np.random.default_rng(0))
+    assert 0 < len(bank.words) <= 12 and bank.masks.shape[1:] == (64, 64)
+    assert set(bank.words) <= set(ds.vocabulary("train"))
+    assert ((bank.colours >= 0) & (bank.colours < len(COLOUR_NAMES))).all()
+
+    words = ds.vocabulary("train")
+    pool = build_pool(ds, idx, SampleConfig(per_kind=(1, 1, 1, 1, 1)), 0)
+    rows_of = {int(i): np.flatnonzero(pool.icon == i) for i in idx}
+    icons_of = {w: np.asarray([i for i in idx if ds.words[i] == w]) for w in words}
+    bcfg = TrainConfig(batch_size=12, solids_per_batch=2, junk_per_batch=2, near_miss_per_batch=0)
+    images, captions = _caption_batch(ds, pool, rows_of, words, icons_of, bcfg, np.random.default_rng(1), None,
+                                      None, bank, cuts_per_batch=3)
+    assert len(images) == len(captions) == len(words) + 2 + 2 + 3 and len(set(captions)) == len(captions)
+    cut_caps = captions[-3:]
+    assert all(c.startswith("A ") and c.endswith(" shape") for c in cut_caps)
+    assert not any(w in c for c in cut_caps for w in words)  # captioned as junk, never as the word
 
 
 def test_library_keeps_typical_distinct_outlines() -> None:
