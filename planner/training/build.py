@@ -85,7 +85,7 @@ def _dataset_key(dcfg: DatasetConfig) -> str:
     import hashlib
 
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(repr(dataclasses.asdict(dcfg) | {"words": sorted(dcfg.words)}).encode())
+    h = hashlib.sha256(repr(dataclasses.asdict(dcfg) | {"words": sorted(dcfg.words), "core_words": sorted(dcfg.core_words)}).encode())
     for name in ("icons.py", "names.py", "raster.py", "dataset.py", "icons/package-lock.json"):
         h.update((here / name).read_bytes())
     return f"seed{dcfg.seed}-{h.hexdigest()[:12]}"
@@ -156,7 +156,8 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
     meta = {
         "model": args.name,
         "config": config_dict(tcfg, scfg) | {"rounds": dataclasses.asdict(rcfg), "mining": dataclasses.asdict(mcfg)},
-        "dataset": {**dataclasses.asdict(dcfg), "words": sorted(dcfg.words), "stats": ds.stats},
+        "dataset": {**dataclasses.asdict(dcfg), "words": sorted(dcfg.words), "core_words": sorted(dcfg.core_words),
+                    "stats": ds.stats},
         "vocabulary": ds.vocabulary("train"),
         "word_colours": ds.word_colours,
         "history": history,

@@ -27,6 +27,13 @@ from planner.training.raster import silhouette
 #: Tie-breaks of the emoji colour vote (e.g. red-apple vs green-apple), hand-written; see docs/scorer.md.
 COLOUR_HINTS: dict[str, str] = {"apple": "red", "leaf": "green", "pear": "green", "grape": "purple", "banana": "yellow"}
 #: Words whose silhouette may be a plain disc; any other word's disc is a badge (``allied-star``).
+#: The paper's 50 test words.
+PAPER_WORDS: tuple[str, ...] = tuple(
+    "apple avocado balloon banana bear bicycle bird boat book bottle butterfly car cat chair cherry cloud coin "
+    "cup diamond drop fish flower hat heart house key kite leaf lemon lighthouse lightning moon mushroom orange "
+    "pear plane puzzle raindrop robot rocket shoe spoon star strawberry sun tomato train tree wave "
+    "watermelon".split()
+)
 ROUND_WORDS = frozenset(
     "coin ball circle disc wheel clock plate button pizza cookie orange sun moon globe earth planet bubble "
     "donut doughnut egg melon tomato record cd dvd target dot".split()
@@ -41,6 +48,9 @@ class DatasetConfig:
     """How the silhouette dataset is built."""
 
     min_train_icons: int = 3
+    #: The words users try first (the paper's test words) are kept from 2 training icons on.
+    core_words: frozenset[str] = frozenset(PAPER_WORDS)
+    min_train_icons_core: int = 2
     val_fraction: float = 0.12
     min_icons_for_val: int = 5
     seed: int = 0
@@ -190,10 +200,13 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
     stats["discs_removed"] = before - len(rows)
     counts = Counter(w for icon, w, _ in rows if icon.set in train_sets)
 
+    def minimum(word: str) -> int:
+        return cfg.min_train_icons_core if word in cfg.core_words else cfg.min_train_icons
+
     # Near-duplicates (style variants, mdi vs material-symbols): keep the first of each group, per word.
     by_word: dict[str, list[int]] = defaultdict(list)
     for i, (_icon, w, _) in enumerate(rows):
-        if counts[w] >= cfg.min_train_icons:
+        if counts[w] >= minimum(w):
             by_word[w].append(i)
     keep: list[int] = []
     for idx in by_word.values():
@@ -231,7 +244,7 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
     final = [i for i in keep if i in splits]
     # Words whose train split ended up under the minimum are dropped everywhere.
     train_counts = Counter(rows[i][1] for i in final if splits[i] == "train")
-    final = [i for i in final if train_counts[rows[i][1]] >= max(1, cfg.min_train_icons - 1)]
+    final = [i for i in final if train_counts[rows[i][1]] >= max(1, minimum(rows[i][1]) - 1)]
 
     # Colours vote before deduplication (a red-heart emoji is a duplicate of a glyph heart, not of its colour).
     word_colours = word_colour_votes(

@@ -15,16 +15,9 @@ import numpy as np
 
 from planner.colours import COLOUR_NAMES, COLOURS
 from planner.contour import resample_closed
-from planner.training.dataset import SilhouetteDataset
+from planner.training.dataset import PAPER_WORDS, SilhouetteDataset
 from planner.training.samples import polygon_mask
 
-#: The paper's 50 test words.
-PAPER_WORDS: tuple[str, ...] = tuple(
-    "apple avocado balloon banana bear bicycle bird boat book bottle butterfly car cat chair cherry cloud coin "
-    "cup diamond drop fish flower hat heart house key kite leaf lemon lighthouse lightning moon mushroom orange "
-    "pear plane puzzle raindrop robot rocket shoe spoon star strawberry sun tomato train tree wave "
-    "watermelon".split()
-)
 #: Colour picks the paper reports (Fig. 7 and its show).
 PAPER_COLOURS: dict[str, str] = {
     "cat": "magenta", "lemon": "yellow", "apple": "red", "raindrop": "cyan", "heart": "magenta", "leaf": "green",
