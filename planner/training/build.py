@@ -2,8 +2,8 @@
 
     .venv/bin/python -m planner.training.build            # writes planner/embedded/<name>.safetensors
 
-Seeded; about 48 minutes on 2 CPU cores (the download takes seconds, the dataset 1.5 minutes, the base
-model 29, the two hard-negative rounds 17; a cached base model skips its 29). The dataset is cached in
+Seeded; about 57 minutes on 2 CPU cores (the download takes seconds, the dataset 1.5 minutes, the base
+model 34, the two hard-negative rounds 21; a cached base model skips its 34). The dataset is cached in
 ``--cache`` (default ``~/.cache/clipswarm``); npm must be on PATH for the first run.
 """
 
