@@ -29,13 +29,7 @@ from planner.render import Canvas, render_formations, render_polygon  # noqa: E4
 from planner.scorers import create_scorer  # noqa: E402
 from planner.search import PREDEFINED_SHAPES, SearchConfig  # noqa: E402
 from planner.shape import search_shape_outcome  # noqa: E402
-
-#: The paper's test set (footnote of §IV-A).
-PAPER_WORDS = (
-    "apple avocado balloon banana bear bicycle bird boat book bottle butterfly car cat chair cherry cloud coin "
-    "cup diamond drop fish flower hat heart house key kite leaf lemon lighthouse lightning moon mushroom orange "
-    "pear plane puzzle raindrop robot rocket shoe spoon star strawberry sun tomato train tree wave watermelon"
-).split()
+from planner.training.dataset import PAPER_WORDS  # noqa: E402  (the paper's test set)
 
 
 def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]:

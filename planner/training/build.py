@@ -80,12 +80,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _dataset_config(dcfg: DatasetConfig) -> dict:
+    """The dataset config as plain data, its word sets sorted (a frozenset's order changes between runs)."""
+    return dataclasses.asdict(dcfg) | {"words": sorted(dcfg.words), "core_words": sorted(dcfg.core_words)}
+
+
 def _dataset_key(dcfg: DatasetConfig) -> str:
     """Cache key of a dataset: its config and the source of every module that shapes it."""
     import hashlib
 
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(repr(dataclasses.asdict(dcfg) | {"words": sorted(dcfg.words), "core_words": sorted(dcfg.core_words)}).encode())
+    h = hashlib.sha256(repr(_dataset_config(dcfg)).encode())
     for name in ("icons.py", "names.py", "raster.py", "dataset.py", "icons/package-lock.json"):
         h.update((here / name).read_bytes())
     return f"seed{dcfg.seed}-{h.hexdigest()[:12]}"
@@ -156,8 +161,7 @@ def run(args: argparse.Namespace, out: Path, log) -> dict:
     meta = {
         "model": args.name,
         "config": config_dict(tcfg, scfg) | {"rounds": dataclasses.asdict(rcfg), "mining": dataclasses.asdict(mcfg)},
-        "dataset": {**dataclasses.asdict(dcfg), "words": sorted(dcfg.words), "core_words": sorted(dcfg.core_words),
-                    "stats": ds.stats},
+        "dataset": {**_dataset_config(dcfg), "stats": ds.stats},
         "vocabulary": ds.vocabulary("train"),
         "word_colours": ds.word_colours,
         "history": history,

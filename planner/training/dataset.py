@@ -26,14 +26,14 @@ from planner.training.raster import silhouette
 
 #: Tie-breaks of the emoji colour vote (e.g. red-apple vs green-apple), hand-written; see docs/scorer.md.
 COLOUR_HINTS: dict[str, str] = {"apple": "red", "leaf": "green", "pear": "green", "grape": "purple", "banana": "yellow"}
-#: Words whose silhouette may be a plain disc; any other word's disc is a badge (``allied-star``).
-#: The paper's 50 test words.
+#: The paper's 50 test words (footnote of its §IV-A).
 PAPER_WORDS: tuple[str, ...] = tuple(
     "apple avocado balloon banana bear bicycle bird boat book bottle butterfly car cat chair cherry cloud coin "
     "cup diamond drop fish flower hat heart house key kite leaf lemon lighthouse lightning moon mushroom orange "
     "pear plane puzzle raindrop robot rocket shoe spoon star strawberry sun tomato train tree wave "
     "watermelon".split()
 )
+#: Words whose silhouette may be a plain disc; any other word's disc is a badge (``allied-star``).
 ROUND_WORDS = frozenset(
     "coin ball circle disc wheel clock plate button pizza cookie orange sun moon globe earth planet bubble "
     "donut doughnut egg melon tomato record cd dvd target dot".split()
