@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from planner.colours import COLOURS  # noqa: E402
 from planner.contour import resample_closed  # noqa: E402
@@ -89,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scorer", default="embedded")
     ap.add_argument("--words", type=int, default=len(PAPER_WORDS), help="first K words of the test set")
     ap.add_argument("--word-list", default=None, help="comma-separated words instead of the paper's")
+    ap.add_argument("--heldout", action="store_true", help="the 30 held-out words of bench/wordsets.py instead of the paper's")
     ap.add_argument("--population", type=int, default=500)
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--n-best", type=int, default=50)
@@ -100,7 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON")
     args = ap.parse_args(argv)
 
-    words = args.word_list.split(",") if args.word_list else PAPER_WORDS[: args.words]
+    if args.heldout:
+        from wordsets import HELDOUT_WORDS
+
+        words = list(HELDOUT_WORDS)
+    else:
+        words = args.word_list.split(",") if args.word_list else PAPER_WORDS[: args.words]
     cfg = SearchConfig(drones=args.drones, population=args.population, iterations=args.iterations, n_best=min(args.n_best, args.population),
                        min_gap=args.min_gap, library=args.library)
     t0 = time.perf_counter()

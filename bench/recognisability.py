@@ -3,7 +3,8 @@
 Reads the JSON of ``bench/paper_assess.py --json`` (the final M drones of each word, in contour
 order) and ranks, by mask IoU against the *reserved* silhouettes (fluent-emoji-flat,
 fluent-emoji-high-contrast, openmoji: never used for training or model selection), the word among
-the paper's 50 test words (the 48 that have one). Prints the per-word table and top-1 / top-5 beside two references
+a pool of 91 candidate words (``bench/wordsets.py``: the paper's 49 words that have reserved
+silhouettes, 30 held-out vocabulary words and 12 distractors). Prints the per-word table and top-1 / top-5 beside two references
 judged the same way:
 
 * ``5 shapes``: for each word the one of the paper's 5 predefined shapes that the judge itself
@@ -44,8 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     words = [r["word"] for r in runs[0]["words"]]
     ds = cached_dataset(args.cache)
     from paper_assess import PAPER_WORDS
+    from wordsets import candidates
 
-    judge = SilhouetteJudge.from_dataset(ds, "eval", PAPER_WORDS)
+    judge = SilhouetteJudge.from_dataset(ds, "eval", candidates(PAPER_WORDS))
     judged = [w for w in words if w in judge.words]
     if args.montage:
         from paper_assess import montage_png
@@ -72,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         run_v.append([judge.judge(np.asarray(by_word[w]["points"]), w) for w in judged])
 
     names = [p.stem for p in args.assess_json]
-    print(f"{len(judged)} of {len(words)} words have reserved silhouettes ({judge.silhouettes} of them)")
+    print(f"{len(judged)} of {len(words)} words judged among {len(judge.words)} candidates "
+          f"({judge.silhouettes} reserved silhouettes)")
     print(f"{'word':<12}" + "".join(f"{n[:18]:>20}" for n in names) + f"{'best 5-shape':>20}{'train icon':>20}")
     for k, w in enumerate(judged):
         cells = [f"{v[k].rank:>4} {v[k].iou:.2f} {v[k].best_word[:9]:<9}" for v in run_v]
