@@ -9,6 +9,8 @@ from enum import IntEnum
 import numpy as np
 
 from gcs.orca import OrcaConfig
+from shows.errors import SettingError
+from shows.flags import bounded, validate
 
 
 class Role(IntEnum):
@@ -31,35 +33,46 @@ FLYING = (Role.TAKEOFF, Role.SHOW, Role.LAND, Role.FAILSAFE, Role.ABORT)
 class FlightConfig:
     """Every flight default (shown by ``clipswarm fly --help``)."""
 
-    rate_hz: float = 10.0
+    rate_hz: float = bounded(10.0, ge=1, le=50, unit="Hz")
     """Setpoint rate per vehicle, per second of show time."""
-    speedup: float = 1.0
+    speedup: float = bounded(1.0, gt=0, le=100, unit="x")
     """Show seconds per wall second (a simulated fleet run faster than real time)."""
     clock: str = "wall"
     """Show clock source: 'wall' (real vehicles) or 'vehicle' (follow a simulated fleet's clock)."""
-    takeoff_alt_m: float = 2.5
+    takeoff_alt_m: float = bounded(2.5, ge=0.5, le=50, unit="m")
     """NAV_TAKEOFF altitude (Skybrush SHOW_TAKEOFF_ALT)."""
-    stream_alt_m: float = 1.0
+    stream_alt_m: float = bounded(1.0, ge=0.1, le=50, unit="m")
     """Setpoints take over from the takeoff once the vehicle is this high (the plan is vertical there)."""
-    landing_alt_m: float = 2.5
+    landing_alt_m: float = bounded(2.5, ge=0.5, le=50, unit="m")
     """LAND is commanded when the plan crosses this altitude downwards for the last time."""
-    start_lead_s: float = 1.0
+    start_lead_s: float = bounded(1.0, ge=0, le=60, unit="s")
     """The show clock starts this long before the first liftoff."""
-    drift_flag_m: float = 3.0
+    drift_flag_m: float = bounded(3.0, gt=0, le=1000, unit="m")
     """Tracking error that raises a drift flag (Skybrush SHOW_MAX_XY_ERR)."""
-    drift_land_m: float = 10.0
+    drift_land_m: float = bounded(10.0, gt=0, le=1000, unit="m")
     """Tracking error beyond which the vehicle is sent to land (bubble fence)."""
-    link_timeout_s: float = 1.5
+    link_timeout_s: float = bounded(1.5, ge=0.1, le=60, unit="s")
     """A vehicle silent this long (show seconds) is lost: an obstacle at its last position/velocity."""
-    takeoff_timeout_s: float = 20.0
+    takeoff_timeout_s: float = bounded(20.0, ge=1, le=600, unit="s")
     """A vehicle still climbing this long after liftoff is sent to land."""
-    landed_timeout_s: float = 60.0
+    landed_timeout_s: float = bounded(60.0, ge=1, le=3600, unit="s")
     """After the show ends, wait this long (show seconds) for every vehicle to land."""
-    led_refresh_s: float = 1.0
+    led_refresh_s: float = bounded(1.0, ge=0.05, le=60, unit="s")
     """Resend each vehicle's colour at least this often (show seconds)."""
-    abort_speed_m_s: float = 2.0
+    abort_speed_m_s: float = bounded(2.0, ge=0.1, le=20, unit="m/s")
     """Speed of the abort move to each vehicle's landing column."""
     orca: OrcaConfig = field(default_factory=OrcaConfig)
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.clock not in ("wall", "vehicle"):
+            raise SettingError("clock", f"must be 'wall' or 'vehicle', got {self.clock!r}")
+        if self.drift_flag_m > self.drift_land_m:
+            raise SettingError("drift_flag_m,drift_land_m", f"the drift flag ({self.drift_flag_m:g} m) must not "
+                               f"exceed the landing drift ({self.drift_land_m:g} m)")
+        if self.stream_alt_m > self.takeoff_alt_m:
+            raise SettingError("stream_alt_m,takeoff_alt_m", f"setpoints take over at {self.stream_alt_m:g} m, "
+                               f"above the takeoff altitude {self.takeoff_alt_m:g} m")
 
 
 @dataclass

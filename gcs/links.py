@@ -23,6 +23,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import CommandError, CommandRejected, CommandTimeout, ConfigError, SigningKeyError
+from shows.flags import bounded, validate
 
 #: MAVLink signing timestamps count 10 us units since 2015-01-01 00:00 UTC
 SIGNING_EPOCH_S = 1420070400
@@ -299,14 +300,17 @@ class _Pending:
 class LinkConfig:
     """Timing of the links and commands (wall-clock seconds)."""
 
-    ack_timeout_s: float = 1.0
+    ack_timeout_s: float = bounded(1.0, ge=0.01, le=60, unit="s")
     """Wait this long (wall seconds; divided by the speed-up of a sped-up fleet, down to 0.2 s) for a COMMAND_ACK before sending again."""
-    retries: int = 3
+    retries: int = bounded(3, ge=0, le=100)
     """Sends of a command after the first before giving up."""
-    heartbeat_period_s: float = 1.0
+    heartbeat_period_s: float = bounded(1.0, ge=0.05, le=60, unit="s")
     """GCS HEARTBEAT period."""
-    telemetry_hz: float = 10.0
+    telemetry_hz: float = bounded(10.0, ge=0.5, le=100, unit="Hz")
     """LOCAL_POSITION_NED rate asked of every vehicle (SET_MESSAGE_INTERVAL)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 class Fleet:

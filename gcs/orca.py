@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shows.flags import bounded, validate
+
 #: agents that take no part are parked far below the ground, well apart (metres)
 _PARK_DEPTH_M = -1.0e5
 _PARK_SPACING_M = 1.0e3
@@ -23,26 +25,29 @@ _PARK_SPACING_M = 1.0e3
 class OrcaConfig:
     """Online avoidance settings."""
 
-    radius_m: float = 1.0
+    radius_m: float = bounded(1.0, gt=0, le=50, unit="m")
     """Radius of the sphere each vehicle protects (centre distance 2 r is a near miss)."""
-    radius_pad: float = 1.25
+    radius_pad: float = bounded(1.25, ge=1, le=10, unit="x")
     """ORCA works with radius_m x radius_pad (a padded radius removes ORCA's small overlaps)."""
-    neighbor_dist_m: float = 12.0
+    neighbor_dist_m: float = bounded(12.0, gt=0, le=1000, unit="m")
     """Only vehicles this close are considered."""
-    max_neighbors: int = 10
+    max_neighbors: int = bounded(10, ge=1, le=1000)
     """At most this many neighbours per vehicle."""
-    time_horizon_s: float = 2.0
+    time_horizon_s: float = bounded(2.0, gt=0, le=60, unit="s")
     """ORCA looks this far ahead for conflicts."""
-    max_speed_m_s: float = 10.0
+    max_speed_m_s: float = bounded(10.0, gt=0, le=50, unit="m/s")
     """Speed limit of the corrected velocity."""
-    position_gain_1_s: float = 1.0
+    position_gain_1_s: float = bounded(1.0, ge=0, le=10, unit="1/s")
     """Preferred velocity = planned velocity + gain x (planned - live position)."""
-    obstacle_growth_m_s: float = 0.5
+    obstacle_growth_m_s: float = bounded(0.5, ge=0, le=50, unit="m/s")
     """A non-cooperative vehicle's radius grows by this much per second since it was last heard."""
-    obstacle_max_growth_m: float = 5.0
+    obstacle_max_growth_m: float = bounded(5.0, ge=0, le=100, unit="m")
     """... by at most this much."""
-    deviation_m_s: float = 0.05
+    deviation_m_s: float = bounded(0.05, ge=0, le=10, unit="m/s")
     """A velocity change smaller than this is no correction (the plain setpoint is sent)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import numpy as np
 
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin
 from gcs.links import Fleet, VehicleState
+from shows.flags import bounded, validate
 from shows.model import Show
 
 
@@ -17,16 +18,19 @@ from shows.model import Show
 class PreflightConfig:
     """Pre-flight limits."""
 
-    home_tolerance_m: float = 3.0
+    home_tolerance_m: float = bounded(3.0, gt=0, le=100, unit="m")
     """A vehicle must stand this close to its home in the show (horizontal distance)."""
-    min_battery_pct: float = 50.0
-    """Remaining battery below this refuses the flight."""
-    connect_timeout_s: float = 10.0
+    min_battery_pct: float = bounded(50.0, ge=0, le=1000, unit="%")
+    """Remaining battery below this refuses the flight (above 100: every vehicle is refused)."""
+    connect_timeout_s: float = bounded(10.0, gt=0, le=3600, unit="s")
     """Wait this long (wall clock) for every vehicle's heartbeat, position and home."""
-    prearm_reason_wait_s: float = 31.0
+    prearm_reason_wait_s: float = bounded(31.0, ge=0, le=3600, unit="s")
     """Wait up to this long (the vehicle's clock) for a non-armable vehicle's PreArm text (said every 30 s)."""
     raise_speed_params: bool = True
     """Raise WPNAV_SPEED_UP/DN (PARAM_SET) where below the show's vertical speeds (envelope or need)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.errors import ConfigError, GcsError
+from shows.flags import bounded, validate
 
 #: how long (simulated seconds) the rehearsal's packet loss lasts: the whole run
 LOSS_FOR_S = 1e6
@@ -24,18 +25,21 @@ LOSS_FOR_S = 1e6
 class RehearsalConfig:
     """How the simulated fleet is run."""
 
-    speedup: float = 4.0
+    speedup: float = bounded(4.0, gt=0, le=100, unit="x")
     """Simulated seconds per wall second (the show clock follows the fleet's clock)."""
-    base_port: int = 14550
+    base_port: int = bounded(14550, ge=1, le=65535)
     """UDP port of vehicle 0 (vehicle i listens on base + i)."""
-    start_timeout_s: float = 90.0
+    start_timeout_s: float = bounded(90.0, gt=0, le=3600, unit="s")
     """Wait this long for the fleet to report that every vehicle listens."""
-    wind_m_s: float = 0.0
+    wind_m_s: float = bounded(0.0, ge=0, le=50, unit="m/s")
     """Steady wind speed for every vehicle, m/s."""
-    wind_dir_deg: float = 0.0
+    wind_dir_deg: float = bounded(0.0, ge=-360, le=360, unit="deg")
     """Direction the steady wind blows from, degrees."""
-    loss: float = 0.0
+    loss: float = bounded(0.0, ge=0, lt=1)
     """Packet loss on every vehicle's link, each datagram either way (the SITL's packet_loss fault, whole run)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 def read_faults(path: Path) -> list[tuple[float, str]]:

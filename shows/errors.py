@@ -25,3 +25,21 @@ class UnsupportedVersionError(ShowFileError):
 
 class ExportError(ShowError):
     """An exporter cannot represent this show (e.g. a Skybrush limit is exceeded)."""
+
+
+class SettingError(ShowError, ValueError):
+    """A setting (a config dataclass field, or the command-line flag made from it) is out of range.
+
+    ``name`` is the field (or, once a command knows it, the flag); ``str(error)`` is one line:
+    ``"<name>: <problem>"``, e.g. ``"--dt-s: must be > 0 and <= 0.5 s, got nan"``.
+    """
+
+    def __init__(self, name: str, problem: str) -> None:
+        super().__init__(f"{name}: {problem}")
+        self.name = name
+        self.problem = problem
+
+
+class OutputError(ShowError, OSError):
+    """An output path cannot be written as asked (a special file, a folder where a file is wanted,
+    a folder holding files that are not ours, an unwritable parent). One line naming the path."""
