@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import tempfile
@@ -32,15 +33,22 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _configs(args: argparse.Namespace, speedup: float, clock: str):  # noqa: ANN202
+    from gcs.errors import ConfigError
     from gcs.flightdata import FlightConfig
     from gcs.links import LinkConfig
     from gcs.options import build
     from gcs.orca import OrcaConfig
     from gcs.preflight import PreflightConfig
 
-    orca = build(OrcaConfig, args, prefix="orca")
-    return (build(FlightConfig, args, orca=orca, speedup=speedup, clock=clock),
-            build(PreflightConfig, args), build(LinkConfig, args))
+    from shows.errors import SettingError
+
+    try:
+        orca = build(OrcaConfig, args, prefix="orca")
+        flight = build(FlightConfig, args, orca=orca, speedup=speedup, clock=clock)
+        return flight, build(PreflightConfig, args), build(LinkConfig, args)
+    except SettingError as exc:
+        name = exc.name if exc.name.startswith("--") else "--" + exc.name.replace("_", "-")
+        raise ConfigError(f"{name}: {exc.problem}") from None
 
 
 def _say(text: str) -> None:
@@ -61,12 +69,12 @@ def _progress(quiet: bool):  # noqa: ANN202
     return show
 
 
-def _run(args: argparse.Namespace, addresses: list, key: bytes | None, speedup: float, clock: str,
-         extra_setup=None, on_tick=None, extra: dict | None = None) -> int:  # noqa: ANN001
+def _run(args: argparse.Namespace, addresses: list, key: bytes | None, configs: tuple,
+         on_tick=None, extra: dict | None = None) -> int:  # noqa: ANN001
     from gcs.errors import FlightAborted, GcsError, PreflightFailed
     from gcs.session import Outputs, fly_show, png_path
 
-    flight_cfg, pre_cfg, link_cfg = _configs(args, speedup, clock)
+    flight_cfg, pre_cfg, link_cfg = configs
     report = args.report or args.show.with_name(args.show.stem + ".flight.json")
     holder: dict = {"flight": None}
 
@@ -120,19 +128,30 @@ def _load(args: argparse.Namespace, prog: str) -> bytes | None:
     from shows.errors import ShowFileError
     from shows.io import read_show
 
+    from shows.io import check_output_path
+
     args.params = []
     for item in args.set_param:
         name, eq, value = item.partition("=")
         try:
-            if not eq or not name.strip() or len(name.strip()) > 16:
+            if not eq or not name.strip() or len(name.strip()) > 16 or not name.strip().isascii():
                 raise ValueError
-            args.params.append((name.strip(), float(value)))
+            number = float(value)
         except ValueError:
             raise ConfigError(f"--set-param must be NAME=VALUE (name up to 16 characters), got {item!r}") from None
+        if not math.isfinite(number) or abs(number) > 1e7:
+            raise ConfigError(f"--set-param {name.strip()}: value must be finite and within ±1e7, got {value!r}")
+        args.params.append((name.strip(), number))
     try:
         args.show_obj = read_show(args.show)
     except (ShowFileError, OSError) as exc:
-        raise ConfigError(f"{args.show}: {exc}") from exc
+        raise ConfigError(str(exc)) from exc
+    try:
+        for out in (args.report, args.rerun):
+            if out is not None:
+                check_output_path(out, "--report" if out is args.report else "--rerun")
+    except OSError as exc:
+        raise ConfigError(str(exc)) from exc
     return read_signing_key(args.signing_key) if args.signing_key else None
 
 
@@ -140,8 +159,9 @@ def fly_main(argv: list[str]) -> int:
     """``clipswarm fly show.json --fleet udpout:127.0.0.1:14550+N``; exit 0 when flown and landed."""
     from gcs.errors import ConfigError
     from gcs.links import parse_fleet
+    from gcs.options import FlagParser
 
-    p = argparse.ArgumentParser(prog="clipswarm fly", description="Fly a show over MAVLink: pre-flight, "
+    p = FlagParser(prog="clipswarm fly", description="Fly a show over MAVLink: pre-flight, "
                                 "GUIDED, arm, takeoff, ORCA-corrected setpoints and LED colours, landing.")
     _common(p)
     p.add_argument("--fleet", action="append", required=True,
@@ -149,37 +169,43 @@ def fly_main(argv: list[str]) -> int:
     from gcs.flightdata import FlightConfig
 
     p.add_argument("--speedup", type=float, default=FlightConfig.speedup,
-                   help="show seconds per wall second (default: %(default)s)")
+                   help="show seconds per wall second (default: %(default)s) [> 0 and <= 100]")
     p.add_argument("--clock", choices=("wall", "vehicle"), default=FlightConfig.clock,
                    help="show clock: wall, or follow the vehicles' clocks (default: %(default)s)")
     p.add_argument("--origin", help="show origin LAT,LON (default: the show's, else fitted to the homes)")
     args = p.parse_args(argv)
     try:
+        configs = _configs(args, args.speedup, args.clock)
         key = _load(args, "fly")
         addresses = parse_fleet(args.fleet)
-        origin = None
-        if args.origin:
-            try:
-                lat, lon = (float(x) for x in args.origin.split(","))
-            except ValueError as exc:
-                raise ConfigError(f"--origin must be LAT,LON, got {args.origin!r}") from exc
-            origin = (lat, lon)
-        if args.speedup <= 0:
-            raise ConfigError("--speedup must be > 0")
+        args.origin_ll = parse_origin(args.origin) if args.origin else None
     except ConfigError as exc:
         _say(f"clipswarm fly: {exc}")
         return 2
-    args.origin_ll = origin
-    return _run(args, addresses, key, args.speedup, args.clock)
+    return _run(args, addresses, key, configs)
+
+
+def parse_origin(text: str) -> tuple[float, float]:
+    """``--origin LAT,LON`` -> (lat_deg, lon_deg); ConfigError unless both are finite and on the globe."""
+    from gcs.errors import ConfigError
+
+    try:
+        lat, lon = (float(x) for x in text.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"--origin must be LAT,LON, got {text!r}") from exc
+    if not (math.isfinite(lat) and -90.0 <= lat <= 90.0 and math.isfinite(lon) and -180.0 <= lon <= 180.0):
+        raise ConfigError(f"--origin: latitude must be in [-90, 90] and longitude in [-180, 180] degrees, got {text!r}")
+    return lat, lon
 
 
 def rehearse_main(argv: list[str]) -> int:
     """``clipswarm rehearse show.json``: start a SITL fleet with the show's homes, fly it, stop it, report."""
     from gcs.errors import ConfigError, GcsError
-    from gcs.options import add_options, build
+    from gcs.options import FlagParser, add_options, build
     from gcs.rehearse import FaultFeeder, RehearsalConfig, SitlProcess, read_faults
+    from shows.errors import SettingError
 
-    p = argparse.ArgumentParser(prog="clipswarm rehearse", description="Rehearse a show against a simulated "
+    p = FlagParser(prog="clipswarm rehearse", description="Rehearse a show against a simulated "
                                 "JSBSim fleet (clipswarm sitl) started with the show's homes.")
     _common(p)
     p.add_argument("--faults", type=Path, help="faults file (JSON lines or specs as clipswarm sitl reads; at_s "
@@ -187,12 +213,12 @@ def rehearse_main(argv: list[str]) -> int:
     add_options(p, RehearsalConfig)
     args = p.parse_args(argv)
     try:
+        try:
+            rcfg = build(RehearsalConfig, args)
+        except SettingError as exc:
+            raise ConfigError(str(exc)) from None
+        configs = _configs(args, rcfg.speedup, "vehicle")
         key = _load(args, "rehearse")
-        rcfg = build(RehearsalConfig, args)
-        if rcfg.speedup <= 0:
-            raise ConfigError("--speedup must be > 0")
-        if not 0.0 <= rcfg.loss < 1.0:
-            raise ConfigError(f"--loss must be in [0, 1), got {rcfg.loss:g}")
         faults = read_faults(args.faults) if args.faults else []
     except ConfigError as exc:
         _say(f"clipswarm rehearse: {exc}")
@@ -205,7 +231,7 @@ def rehearse_main(argv: list[str]) -> int:
         try:
             with SitlProcess(args.show, n, rcfg, control, args.signing_key, args.telemetry_hz) as sitl:
                 addresses = [("127.0.0.1", rcfg.base_port + i) for i in range(n)]
-                code = _run(args, addresses, key, rcfg.speedup, "vehicle", on_tick=feeder,
+                code = _run(args, addresses, key, configs, on_tick=feeder,
                             extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,
                                                  "wind_m_s": rcfg.wind_m_s, "loss": rcfg.loss,
                                                  "loss_side": "vehicle (sitl packet_loss fault)"}})

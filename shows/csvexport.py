@@ -10,17 +10,21 @@ yaw in degrees (0: the show keeps yaw fixed), mode a DSS-style phase code (0 gro
 from __future__ import annotations
 
 import io
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from .io import write_atomic
+from .io import replace_dir
 from .model import Drone, Show
 
 CSV_COLUMNS = ("t", "px", "py", "pz", "vx", "vy", "vz", "ax", "ay", "az", "yaw", "mode", "ledr", "ledg", "ledb")
 #: DSS sampling step.
 CSV_DT_S = 0.05
 MODE_GROUND, MODE_TAKEOFF, MODE_SHOW, MODE_LANDING = 0, 10, 70, 90
+#: The files an export writes into its folder (and the only ones it will replace there).
+CSV_NAME = re.compile(r"Drone [1-9][0-9]*\.csv")
 
 
 def enu_to_ned(a: np.ndarray) -> np.ndarray:
@@ -58,13 +62,15 @@ def drone_csv_text(show: Show, drone: Drone, dt_s: float = CSV_DT_S) -> str:
     return buf.getvalue()
 
 
-def write_csv_dir(show: Show, folder: str | Path, dt_s: float = CSV_DT_S) -> list[Path]:
-    """Write one CSV per drone into folder (each atomically); returns the paths."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
+def csv_files(show: Show, dt_s: float = CSV_DT_S) -> Iterator[tuple[str, bytes]]:
+    """(file name, CSV bytes) of every drone, made one at a time."""
     for drone in show.drones:
-        path = folder / f"Drone {drone.id + 1}.csv"
-        write_atomic(path, drone_csv_text(show, drone, dt_s).encode("ascii"))
-        paths.append(path)
-    return paths
+        yield f"Drone {drone.id + 1}.csv", drone_csv_text(show, drone, dt_s).encode("ascii")
+
+
+def write_csv_dir(show: Show, folder: str | Path, dt_s: float = CSV_DT_S) -> list[Path]:
+    """Make folder hold one CSV per drone and nothing else, all at once (written beside it, then swapped
+    in; a folder holding files other than ``Drone <n>.csv`` is refused); returns the paths."""
+    folder = Path(folder)
+    replace_dir(folder, csv_files(show, dt_s), CSV_NAME)
+    return [folder / f"Drone {d.id + 1}.csv" for d in show.drones]

@@ -43,3 +43,8 @@ class SettingError(ShowError, ValueError):
 class OutputError(ShowError, OSError):
     """An output path cannot be written as asked (a special file, a folder where a file is wanted,
     a folder holding files that are not ours, an unwritable parent). One line naming the path."""
+
+
+class OutputPathError(OutputError):
+    """The output path itself is wrong (bad input, exit 2): a device, FIFO or socket, a folder where a
+    file goes or the reverse, a folder holding files the command did not write, an unwritable folder."""

@@ -26,12 +26,13 @@ import sys
 import textwrap
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 from typing import Any, NoReturn
 
 from .errors import SettingError
 
 __all__ = ["Bounds", "FlagParser", "add_options", "bounded", "build", "check_number", "field_docs",
-           "flag_name", "validate"]
+           "flag_name", "path_arg", "validate"]
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,8 @@ def add_options(parser: argparse.ArgumentParser, cls: type, prefix: str = "", sk
             continue
         dest = (prefix + "_" if prefix else "") + f.name
         bounds = f.metadata.get("bounds")
-        extra = f"; {bounds.describe()}" if bounds is not None else ""
-        helptext = docs.get(f.name, f.name).replace("%", "%%") + f" (default: %(default)s{extra})"
+        extra = f" [{bounds.describe()}]".replace("%", "%%") if bounds is not None else ""
+        helptext = docs.get(f.name, f.name).replace("%", "%%") + f" (default: %(default)s){extra}"
         if kind is bool:
             group.add_argument(flag_name(f.name, prefix), dest=dest, default=f.default,
                                action=argparse.BooleanOptionalAction, help=helptext)
@@ -181,6 +182,13 @@ def build(cls: type, args: argparse.Namespace, prefix: str = "", **override: Any
             raise SettingError(", ".join(flag_name(n.strip(), prefix) for n in names), exc.problem) from None
         raise
     return obj
+
+
+def path_arg(text: str) -> Path:
+    """An argparse type for a file path: refuses the empty string (which pathlib would read as ".")."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a path, got an empty string")
+    return Path(text)
 
 
 class FlagParser(argparse.ArgumentParser):

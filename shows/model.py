@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .flags import bounded, validate
+
 #: The ``format`` field every show file carries.
 FORMAT_ID = "clipswarm-show"
 #: The version this code writes; readers accept exactly the versions in ``SUPPORTED_VERSIONS``.
@@ -30,18 +32,21 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 class SafetyEnvelope:
     """Limits a show must respect (defaults: Skybrush Studio's safety-check defaults)."""
 
-    min_distance_m: float = 3.0
+    min_distance_m: float = bounded(3.0, gt=0, le=100, unit="m")
     """Minimum centre-to-centre distance between two drones (pairs both below min_nav_altitude_m exempt)."""
-    max_altitude_m: float = 150.0
+    max_altitude_m: float = bounded(150.0, gt=0, le=10000, unit="m")
     """Maximum altitude above the show origin."""
-    max_speed_xy_m_s: float = 10.0
+    max_speed_xy_m_s: float = bounded(10.0, gt=0, le=100, unit="m/s")
     """Maximum horizontal speed."""
-    max_speed_z_m_s: float = 2.0
+    max_speed_z_m_s: float = bounded(2.0, gt=0, le=100, unit="m/s")
     """Maximum vertical speed (up or down)."""
-    max_accel_m_s2: float = 4.0
+    max_accel_m_s2: float = bounded(4.0, gt=0, le=100, unit="m/s²")
     """Maximum magnitude of the 3D acceleration (deceleration counts too)."""
-    min_nav_altitude_m: float = 2.5
+    min_nav_altitude_m: float = bounded(2.5, ge=0, le=1000, unit="m")
     """No sideways motion below this altitude."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)

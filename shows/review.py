@@ -7,13 +7,37 @@ A logging failure warns once and never raises (``strict=True`` in tests raises i
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .errors import SettingError
+from .flags import bounded, validate
 from .model import Formation, Show
 
 TIMELINE = "show_time"
+#: Most frames one recording logs (duration / dt_s); beyond it dt_s is refused as too small for the show.
+MAX_FRAMES = 200_000
+
+
+@dataclass(frozen=True)
+class ReviewConfig:
+    """What a review recording logs."""
+
+    dt_s: float = bounded(0.2, ge=0.01, le=60, unit="s")
+    """Seconds of show time between logged frames."""
+    trail_s: float = bounded(3.0, ge=0, le=60, unit="s")
+    """Length of each drone's trail (no trails above 300 drones)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def check_frames(self, show: Show) -> None:
+        """SettingError (dt_s) when this step would log more than MAX_FRAMES frames of the show."""
+        if show.duration_s / self.dt_s > MAX_FRAMES:
+            raise SettingError("dt_s", f"{self.dt_s:g} s is too fine for a {show.duration_s:g} s show "
+                               f"(more than {MAX_FRAMES} frames)")
 
 
 def contour_image(formation: Formation, size_px: int = 160) -> np.ndarray:
@@ -120,11 +144,26 @@ class ShowRecorder:
             if trail_s > 0 and k - lo >= 1:
                 rec.log("show/trails", rr.LineStrips3D(list(pos[:, lo : k + 1]), colors=lit, radii=0.08))
 
+    @property
+    def failed(self) -> bool:
+        """True once logging has failed (and was disabled): the recording is incomplete."""
+        return self._warned
+
     def close(self) -> None:
         """Flush the recording."""
         if self._stream is None:
             return
         try:
             self._stream.flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def finish(self) -> None:
+        """Flush and end the recording (a file sink is complete on disk after this)."""
+        self.close()
+        if self._stream is None:
+            return
+        try:
+            self._stream.disconnect()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)

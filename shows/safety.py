@@ -13,22 +13,32 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .errors import SettingError
+from .flags import bounded, validate
 from .model import SafetyEnvelope, Show
 
 #: Numerical slack on every limit (a limit met to within this is met).
 TOLERANCE = 1e-6
 #: Horizontal speed below min_nav_altitude_m that still counts as "no sideways motion".
 SIDEWAYS_SPEED_TOLERANCE_M_S = 0.05
+#: Largest spacing of the fine grid a candidate pair is re-examined on (seconds).
+FINE_STEP_S = 0.0025
+#: Most samples one check takes (duration / dt_s); beyond it dt_s is refused as too small for the show.
+MAX_SAMPLES = 5_000_000
 
 
 @dataclass(frozen=True)
 class CheckConfig:
     """How densely the checker samples a show."""
 
-    dt_s: float = 0.05
-    """Sampling step of the whole-show check (a pair is refined on a 20x finer grid)."""
-    chunk: int = 400
+    dt_s: float = bounded(0.05, ge=0.001, le=1.0, unit="s")
+    """Sampling step of the whole-show check (every pair that could come too close between samples is
+    re-examined on a grid of at most 2.5 ms, so no step within the range can hide a violation)."""
+    chunk: int = bounded(400, ge=1, le=100_000)
     """Samples processed at once (bounds memory for big fleets)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
@@ -129,8 +139,8 @@ def _exempt(za: np.ndarray, zb: np.ndarray, env: SafetyEnvelope) -> np.ndarray:
 
 
 def _refine_pairs(show: Show, pairs: np.ndarray, t_k: np.ndarray, half_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum distance of each pair (P, 2) on a fine grid around its sample time t_k (P,)."""
-    offsets = np.linspace(-half_s, half_s, 21)
+    """Minimum distance of each pair (P, 2) on a fine grid (steps <= FINE_STEP_S) around its sample time t_k (P,)."""
+    offsets = np.linspace(-half_s, half_s, max(21, int(np.ceil(2 * half_s / FINE_STEP_S)) + 1))
     times = t_k[:, None] + offsets[None, :]  # (P, 21)
     pos = np.empty((len(pairs), 2, len(offsets), 3))
     for col in (0, 1):
@@ -165,8 +175,12 @@ def _max_segment_accel(show: Show) -> Extreme:
 def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
     """Sample the whole show and report the closest pair, altitude, speeds, acceleration and violations."""
     config = config or CheckConfig()
+    validate(config)
     env = show.safety
     n = show.drone_count
+    if show.duration_s / config.dt_s > MAX_SAMPLES:
+        raise SettingError("dt_s", f"{config.dt_s:g} s is too fine for a {show.duration_s:g} s show "
+                           f"(more than {MAX_SAMPLES} samples)")
     t_all = np.arange(0.0, show.duration_s + config.dt_s, config.dt_s)
     t_all[-1] = min(t_all[-1], show.duration_s)
     alt, vxy, vz, side = _Worst(), _Worst(), _Worst(), _Worst()
@@ -195,11 +209,13 @@ def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
             p = pos[:, k, :]
             tree = cKDTree(p)
             d, idx = tree.query(p, k=2)
-            d1 = np.where(_exempt(p[:, 2], p[idx[:, 1], 2], env), np.inf, d[:, 1])
+            # a drone's nearest other drone: with two at one spot the tree may list the other first
+            other = np.where(idx[:, 0] == np.arange(n), idx[:, 1], idx[:, 0])
+            d1 = np.where(_exempt(p[:, 2], p[other, 2], env), np.inf, d[:, 1])
             series["nn_distance_m"][start + k] = float(d[:, 1].min())
             a = int(np.argmin(d1))
             if d1[a] < best.distance_m:
-                best = ClosestPair(float(d1[a]), a, int(idx[a, 1]), float(t[k]))
+                best = ClosestPair(float(d1[a]), *sorted((a, int(other[a]))), float(t[k]))
             pr = tree.query_pairs(radius, output_type="ndarray")
             if not len(pr):
                 continue
@@ -208,7 +224,10 @@ def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
             v_rel = np.linalg.norm(vel[pr[:, 0], k] - vel[pr[:, 1], k], axis=1)
             # distance can drop at most this much within half a step of the sample
             reach = v_rel * half + a_rel * half**2 / 2
-            keep = (dist - reach < env.min_distance_m - TOLERANCE) & ~_exempt(pa[:, 2], pb[:, 2], env)
+            # exempt only if both stay below min nav altitude for the whole half step around the sample
+            rise = np.abs(vel[:, k, 2]) * half + a_rel * half**2 / 4
+            z_top = p[:, 2] + rise
+            keep = (dist - reach < env.min_distance_m - TOLERANCE) & ~_exempt(z_top[pr[:, 0]], z_top[pr[:, 1]], env)
             if np.any(keep):
                 cand_pairs.append(pr[keep])
                 cand_t.append(np.full(int(keep.sum()), t[k]))
@@ -219,7 +238,8 @@ def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
                 dmin, tmin = _refine_pairs(show, pairs[lo : lo + 20000], tk[lo : lo + 20000], half)
                 j = int(np.argmin(dmin))
                 if dmin[j] < best.distance_m:
-                    best = ClosestPair(float(dmin[j]), int(pairs[lo + j, 0]), int(pairs[lo + j, 1]), float(tmin[j]))
+                    best = ClosestPair(float(dmin[j]), *sorted((int(pairs[lo + j, 0]), int(pairs[lo + j, 1]))),
+                                       float(tmin[j]))
     report_parts = dict(
         max_altitude=alt.extreme(), max_speed_xy=vxy.extreme(), max_speed_z=vz.extreme(),
         max_accel=_max_segment_accel(show), max_sideways_low=side.extreme(),

@@ -94,8 +94,10 @@ def test_nan_and_truncation_are_rejected(tmp_path: Path) -> None:
     text = GOLDEN_V1.read_text(encoding="utf-8")
     nan_text = text.replace('"score":0.3125', '"score":NaN')
     assert nan_text != text
-    with pytest.raises(ShowFileError, match="not valid JSON"):
-        show_from_json(nan_text)
+    with pytest.raises(ShowFileError, match=r"^formations\[0\]\.score: must be finite, got nan$"):
+        show_from_json(nan_text)  # the NaN literal is named by its field
+    with pytest.raises(ShowFileError, match=r"^meta\.seed: must be finite, got inf$"):
+        show_from_json(text.replace('"meta":{', '"meta":{"seed":Infinity,', 1))
     (tmp_path / "cut.json").write_text(text[: len(text) // 2], encoding="utf-8")
     with pytest.raises(ShowFileError, match="^file: not valid JSON"):
         read_show(tmp_path / "cut.json")
