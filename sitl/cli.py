@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import signal
 import sys
@@ -39,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--origin", default=f"{o.lat_deg},{o.lon_deg},{o.alt_amsl_m}",
                    help="fleet origin LAT,LON,GROUND_ALT_AMSL (overridden by a show file's origin)")
     p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: 64 hex characters")
+    p.add_argument("--signing-state", type=Path, default=None,
+                   help="folder where each vehicle keeps its signing stream timestamps, so that a restarted "
+                   "vehicle refuses replays (default: $CLIPSWARM_STATE_DIR or $XDG_STATE_HOME/clipswarm, "
+                   "then sitl-signing)")
     p.add_argument("--rerun", type=Path, help="record true state and light colours to this .rrd file")
     p.add_argument("--faults", type=Path, help="fault file, one JSON object or spec per line; read as it grows")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
@@ -59,39 +64,67 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _number(flag: str, value: float, lo: float, hi: float, unit: str = "") -> float:
+    """``value`` when finite and in lo..hi, else ConfigError naming the flag."""
+    if not (math.isfinite(value) and lo <= value <= hi):
+        u = f" {unit}" if unit else ""
+        raise ConfigError(f"{flag} must be a finite number in {lo:g}..{hi:g}{u}, got {value!r}")
+    return value
+
+
+#: flags that set a vehicle parameter: the parameter's own range applies (sitl.params)
+_PARAM_FLAGS = {"--wind": "SIM_WIND_SPD", "--wind-dir": "SIM_WIND_DIR", "--turbulence": "SIM_WIND_TURB",
+                "--gps-noise": "SIM_GPS_NOISE"}
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    from sitl.params import PARAMS
+
+    _number("--speedup", args.speedup, 0.0, 1000.0, "x real time (0 = as fast as possible)")
+    _number("--telemetry-hz", args.telemetry_hz, 1.0, 50.0, "Hz")
+    _number("--spacing", args.spacing, 0.5, 1000.0, "m")
+    _number("--duration", args.duration, 0.0, 1e7, "s (0 = until stopped)")
+    _number("--workers", args.workers, 0, 256)
+    for flag, name in _PARAM_FLAGS.items():
+        spec = PARAMS[name]
+        _number(flag, getattr(args, flag[2:].replace("-", "_")), spec.lo, spec.hi, spec.unit)
+
+
+def _origin_flag(text: str) -> Origin:
+    from sitl.homes import check_origin
+
+    try:
+        lat, lon, alt = (float(x) for x in text.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"--origin must be LAT,LON,ALT, got {text!r}") from exc
+    return check_origin(Origin(lat, lon, alt), "--origin")
+
+
 def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | None, list]:
-    from sitl.endpoint import read_signing_key
     from sitl.faults import parse_fault_spec
     from sitl.fleet import FleetConfig, make_specs
     from sitl.homes import read_homes
+    from sitl.signing import check_state_dir, default_state_dir, read_signing_key
 
-    try:
-        lat, lon, alt = (float(x) for x in args.origin.split(","))
-    except ValueError as exc:
-        raise ConfigError(f"--origin must be LAT,LON,ALT, got {args.origin!r}") from exc
-    origin = Origin(lat, lon, alt)
+    _check_flags(args)
+    origin = _origin_flag(args.origin)
     homes = None
     for src in (args.show, args.homes):
         if src is not None:
             homes, file_origin = read_homes(src)
             origin = file_origin or origin
-    if args.speedup < 0:
-        raise ConfigError("--speedup must be >= 0")
-    if not 1.0 <= args.telemetry_hz <= 50.0:
-        raise ConfigError("--telemetry-hz must be 1..50")
-    drones = args.drones
     vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=args.telemetry_hz, wind_speed_m_s=args.wind,
                                wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence,
                                gps_noise_m=args.gps_noise)
-    if not 0.0 <= args.gps_noise <= 20.0:
-        raise ConfigError("--gps-noise must be 0..20 m")
-    if not 0 <= args.turbulence <= 7:
-        raise ConfigError("--turbulence must be 0..7")
-    cfg = FleetConfig(drones=drones, base_port=args.base_port, host=args.host, speedup=args.speedup,
-                      lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
-                      duration_s=args.duration, origin=origin, vehicle=vcfg,
-                      sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz))
     key = read_signing_key(args.signing_key) if args.signing_key else None
+    state_dir = None
+    if key is not None:
+        state_dir = str(args.signing_state or default_state_dir())
+        check_state_dir(state_dir)
+    cfg = FleetConfig(drones=args.drones, base_port=args.base_port, host=args.host, speedup=args.speedup,
+                      lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
+                      duration_s=args.duration, origin=origin, vehicle=vcfg, signing_state_dir=state_dir,
+                      sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz))
     faults = [parse_fault_spec(s) for s in args.fault]
     make_specs(cfg, homes)  # validates counts, ports and homes now, before any process starts
     if args.rerun is not None and not args.rerun.parent.is_dir():
@@ -105,34 +138,65 @@ class _FaultFile:
     def __init__(self, path: Path | None) -> None:
         self.path = path
         self.offset = 0
+        #: at start a bad line is an error (exit 2); while running it is reported and skipped
+        self.strict = True
+        self.errors: list[str] = []
 
     def new_faults(self) -> list:
         from sitl.faults import parse_fault_line
 
-        if self.path is None or not self.path.exists():
+        if self.path is None or not self.path.is_file():
             return []
-        if self.path.stat().st_size < self.offset:
-            self.offset = 0  # the file was rewritten: read it again from the start
-        with open(self.path, encoding="utf-8") as fh:
-            fh.seek(self.offset)
-            text = fh.read()
-        complete, _, _ = text.rpartition("\n")
-        if not complete and not text.endswith("\n"):
+        try:
+            if self.path.stat().st_size < self.offset:
+                self.offset = 0  # the file was rewritten: read it again from the start
+            with open(self.path, "rb") as fh:
+                fh.seek(self.offset)
+                data = fh.read(1 << 20)
+        except OSError as exc:
+            raise ConfigError(f"faults file {self.path}: cannot read it: {exc.strerror or exc}") from exc
+        complete, nl, _ = data.rpartition(b"\n")
+        if not nl:
             return []
-        self.offset += len((complete + "\n").encode("utf-8"))
-        return [f for f in (parse_fault_line(line) for line in complete.splitlines()) if f is not None]
+        self.offset += len(complete) + 1  # a bad line is reported once, then skipped
+        try:
+            text = complete.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ConfigError(f"faults file {self.path}: not UTF-8 text") from None
+        out, bad = [], []
+        for line in text.splitlines():
+            try:
+                f = parse_fault_line(line)
+            except ConfigError as exc:
+                bad.append(str(exc))
+                continue
+            if f is not None:
+                out.append(f)
+        if bad and self.strict:
+            raise ConfigError(bad[0])
+        self.errors += bad
+        return out
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``clipswarm sitl``; returns the exit code (2 for bad input)."""
+    from sitl.lifetime import PARENT_PID_ENV, die_with_parent, parent_is_gone
+
+    if os.environ.get(PARENT_PID_ENV):
+        # started by a ground station (rehearse): stop, cleanly, when it dies, even by kill -9
+        die_with_parent(signal.SIGTERM)
+        if parent_is_gone():
+            print("clipswarm sitl: the process that started the fleet is gone", file=sys.stderr)
+            return 1
     args = _parser().parse_args(argv)
     say = (lambda s: None) if args.quiet else (lambda s: print(f"sitl: {s}", flush=True))
     try:
         cfg, homes, origin, key, faults = _config(args)
         faultfile = _FaultFile(args.faults)
-        if args.faults is not None and not args.faults.exists():
-            raise ConfigError(f"faults file {args.faults} does not exist")
+        if args.faults is not None and not args.faults.is_file():
+            raise ConfigError(f"faults file {args.faults} does not exist or is not a regular file")
         faults += faultfile.new_faults()
+        faultfile.strict = False
     except ConfigError as exc:
         print(f"clipswarm sitl: {exc}", file=sys.stderr)
         return 2
@@ -183,7 +247,10 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:  # noqa: ANN001
                         say(f"fault from file: {f.kind} sysid={f.sysid or 'all'}")
                         fleet.inject(f)
                 except ConfigError as exc:
-                    print(f"clipswarm sitl: {exc} (line skipped)", file=sys.stderr)
+                    faultfile.errors.append(str(exc))
+                for err in faultfile.errors:
+                    print(f"clipswarm sitl: {err} (line skipped)", file=sys.stderr)
+                faultfile.errors.clear()
     finally:
         fleet.shutdown()
         if recorder is not None:

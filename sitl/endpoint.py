@@ -8,16 +8,25 @@ until some client has spoken. Each UDP datagram is parsed on its own; garbage is
 from __future__ import annotations
 
 import math
-import os
 import random
 import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl.errors import SigningStateError
 from sitl.handlers import Handlers
+from sitl.signing import (
+    PERSIST_AT_ONCE,
+    SignedMAVLink,
+    SigningStore,
+    Stream,
+    read_signing_key,
+    wall_timestamp,
+)
 from sitl.vehicle import Mode, Phase, Vehicle
 
 #: forget a client that has been silent this long, seconds (wall clock)
@@ -25,8 +34,8 @@ PEER_TIMEOUT_S = 30.0
 MAX_PEERS = 4
 #: messages accepted unsigned when signing is on (ArduPilot accepts only RADIO_STATUS)
 UNSIGNED_OK = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
-#: MAVLink signing timestamps count 10 us units since 2015-01-01
-SIGNING_EPOCH_S = 1420070400
+#: wall seconds between saves of the signing state (commands are saved before they are obeyed)
+SIGNING_SAVE_PERIOD_S = 1.0
 
 SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -47,8 +56,10 @@ class Counters:
     bad: int = 0
     #: well-formed frames of a message id this dialect does not know
     unknown: int = 0
-    #: unsigned or wrongly signed frames refused while signing is on
+    #: unsigned, wrongly signed or replayed frames refused while signing is on
     rejected_signature: int = 0
+    #: signing state that could not be written (a command is then refused)
+    store_errors: int = 0
     #: valid messages addressed to another system, or that this vehicle does not handle
     ignored: int = 0
     #: datagrams dropped by an injected link loss
@@ -100,7 +111,8 @@ class _Out:
 class Endpoint:
     """MAVLink endpoint bound to ``host:port`` for ``vehicle``; call ``poll`` and ``tick`` every step."""
 
-    def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None) -> None:
+    def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None,
+                 signing_state_dir: str | Path | None = None) -> None:
         self.vehicle = vehicle
         self.port = port
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -115,15 +127,13 @@ class Endpoint:
         self._loss_rng = random.Random(1000 + vehicle.sysid)
         self.counters = Counters()
         self.out = _Out(self)
-        self.mav = mavlink.MAVLink(self.out, srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.mav = SignedMAVLink(self.out, srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         self.mav.robust_parsing = True
+        #: persisted stream timestamps (None: kept in memory only, forgotten at a restart)
+        self.store: SigningStore | None = None
+        self.signing = signing_key is not None
         if signing_key is not None:
-            s = self.mav.signing
-            s.secret_key = bytes(signing_key)
-            s.sign_outgoing = True
-            s.link_id = 0
-            s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
-            s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_OK
+            self._setup_signing(bytes(signing_key), signing_state_dir)
         self.handlers = Handlers(self)
         self._senders = self._make_senders()
         self.boot_wall_s = time.time()
@@ -145,13 +155,57 @@ class Endpoint:
         self._due: dict[int, float] = {k: phase * v for k, v in self.intervals.items()}
         self._next_any = 0.0
 
+    def _setup_signing(self, key: bytes, state_dir: str | Path | None) -> None:
+        s = self.mav.signing
+        s.secret_key = key
+        s.sign_outgoing = True
+        s.link_id = 0
+        s.timestamp = wall_timestamp()
+        s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_OK
+        if state_dir is not None:
+            self.store = SigningStore(state_dir, key, self.vehicle.sysid)
+            own, table = self.store.load()  # SigningStateError (a ConfigError) for a corrupt file
+            s.timestamp = max(s.timestamp, own)
+            s.stream_timestamps.update(table)
+            self.mav.on_accept = self._on_signed
+
+    def _on_signed(self, stream: Stream, timestamp: int, msg_id: int) -> bool:
+        """A correctly signed, fresh frame: a command's timestamp is stored before it is obeyed."""
+        assert self.store is not None
+        self.store.dirty = True
+        if msg_id not in PERSIST_AT_ONCE:
+            return True
+        table = dict(self.mav.signing.stream_timestamps)
+        table[stream] = timestamp
+        try:
+            self.store.save(max(self.mav.signing.timestamp, timestamp), table)
+        except SigningStateError:
+            self.counters.store_errors += 1
+            return False  # not obeyed: it could be replayed after a restart
+        return True
+
+    def save_signing_state(self, force: bool = False) -> None:
+        """Write the stream table if it changed (at most once a second unless ``force``)."""
+        st = self.store
+        if st is None or not (st.dirty or force):
+            return
+        if not force and time.monotonic() - st.saved_wall_s < SIGNING_SAVE_PERIOD_S:
+            return
+        try:
+            st.save(self.mav.signing.timestamp, dict(self.mav.signing.stream_timestamps))
+        except SigningStateError:
+            self.counters.store_errors += 1
+
     def fileno(self) -> int:
         """The socket's file descriptor (for selectors)."""
         return self.sock.fileno()
 
     def close(self) -> None:
-        """Close the socket."""
-        self.sock.close()
+        """Save the signing state and close the socket."""
+        try:
+            self.save_signing_state(force=self.store is not None and self.store.dirty)
+        finally:
+            self.sock.close()
 
     # ------------------------------------------------------------------ receive
     def poll(self) -> None:
@@ -193,7 +247,10 @@ class Endpoint:
             c.messages += 1
             name = msg.get_type()
             c.by_type[name] = c.by_type.get(name, 0) + 1
-            self._learn_peer(addr)
+            if not self.signing or msg.get_signed():
+                # with a key, only a correctly signed frame makes its sender a peer (an unsigned
+                # RADIO_STATUS is let through, as ArduPilot does, but must not evict the GCS)
+                self._learn_peer(addr)
             try:
                 handled = self.handlers.handle(msg)
             except (ValueError, TypeError, OverflowError, KeyError, IndexError, UnicodeError):
@@ -226,6 +283,8 @@ class Endpoint:
     def tick(self) -> None:
         """Send the status texts the vehicle queued and every telemetry stream that is due."""
         v = self.vehicle
+        if self.store is not None and self.store.dirty:
+            self.save_signing_state()
         if v.events.pending:
             for severity, text in v.events.pending:
                 if self.peers:
@@ -280,7 +339,7 @@ class Endpoint:
         if sg.sign_outgoing:
             # pymavlink only counts up by one per frame: keep the signing clock on wall time (10 us units),
             # or a GCS that (re)starts later would refuse our "old" stream
-            sg.timestamp = max(sg.timestamp, int((time.time() - SIGNING_EPOCH_S) * 1e5))
+            sg.timestamp = max(sg.timestamp, wall_timestamp())
         v = self.vehicle
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER, Mode.BRAKE):
@@ -375,23 +434,6 @@ class Endpoint:
     def send_ack(self, command: int, result: int, target_system: int, target_component: int) -> None:
         """COMMAND_ACK to the sender of a command."""
         self.mav.command_ack_send(command, result, 0, 0, target_system, target_component)
-
-
-def read_signing_key(path: str | os.PathLike[str]) -> bytes:
-    """Read a signing key file: the 32-byte key written as 64 hex characters (whitespace ignored)."""
-    from sitl.errors import SigningKeyError
-
-    try:
-        with open(path, encoding="ascii") as fh:
-            text = fh.read().strip()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SigningKeyError(f"cannot read signing key {path}: {exc}") from exc
-    if len(text) != 64:
-        raise SigningKeyError(f"signing key {path} must be 64 hex characters, got {len(text)}")
-    try:
-        return bytes.fromhex(text)
-    except ValueError as exc:
-        raise SigningKeyError(f"signing key {path} is not hexadecimal") from exc
 
 
 __all__ = ["Counters", "Endpoint", "Phase", "read_signing_key"]

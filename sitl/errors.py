@@ -21,3 +21,15 @@ class FaultSpecError(ConfigError):
 
 class ModelLoadError(SitlError):
     """JSBSim could not load the aircraft model."""
+
+
+class SigningStateError(ConfigError):
+    """The vehicles' persisted signing state (stream timestamps) cannot be read or written."""
+
+
+class ParamRefused(SitlError):
+    """A PARAM_SET the vehicle refuses (unknown, read-only, not finite or out of range); ``reason`` says why."""
+
+    def __init__(self, name: str, value: float, reason: str) -> None:
+        self.name, self.value, self.reason = name, value, reason
+        super().__init__(f"Param denied {name}: {reason}")

@@ -45,6 +45,8 @@ class FleetConfig:
     duration_s: float = 0.0
     #: state reports from the workers (Rerun recording), Hz of simulated time
     report_hz: float = 10.0
+    #: folder where each vehicle keeps its signing stream timestamps across restarts; None: not kept
+    signing_state_dir: str | None = None
     origin: Origin = field(default_factory=Origin)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     sim: SimConfig = field(default_factory=SimConfig)
@@ -73,10 +75,13 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
             faults: list[Fault], barrier: Any, stop_evt: Any, record: bool) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     signal.signal(signal.SIGTERM, lambda *_: stop_evt.set())
+    from sitl.lifetime import die_with_parent
     from sitl.world import World
 
+    die_with_parent(signal.SIGTERM)  # a runner killed by -9 takes its workers with it (they save and go)
+
     try:
-        world = World(specs, cfg.origin, cfg.vehicle, cfg.sim, key, cfg.host)
+        world = World(specs, cfg.origin, cfg.vehicle, cfg.sim, key, cfg.host, cfg.signing_state_dir)
     except ConfigError as exc:
         conn.send(("error", wid, str(exc)))
         return

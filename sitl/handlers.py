@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.control import Target
+from sitl.errors import ParamRefused
 from sitl.geo import latlon_to_ne
 from sitl.params import get_param, param_names, set_param
 from sitl.vehicle import FORCE_MAGIC, Mode
@@ -263,9 +264,16 @@ class Handlers:
         return True
 
     def param_set(self, m: Any) -> bool:
-        """PARAM_SET: answered with the (new) PARAM_VALUE; unknown or read-only names are ignored."""
+        """PARAM_SET: answered with the new PARAM_VALUE; unknown names get no answer (as ArduPilot); a
+        refused value (read-only, not finite, out of range) is kept OLD: "Param write denied" and the
+        old PARAM_VALUE."""
         name = _param_name(m.param_id)
-        new = set_param(self.v.cfg, name, float(m.param_value))
+        try:
+            new = set_param(self.v.cfg, name, float(m.param_value))
+        except ParamRefused as exc:
+            self.v.events.say(mavlink.MAV_SEVERITY_WARNING, str(exc))
+            self._send_param(self.names.index(name))
+            return True
         if new is None:
             return False
         self.v.set_config(new)

@@ -23,13 +23,27 @@ def _en_to_ne(east: float, north: float, heading_deg: float) -> tuple[float, flo
     return (-east * math.sin(h) + north * math.cos(h), east * math.cos(h) + north * math.sin(h))
 
 
+def check_origin(origin: Origin, where: str) -> Origin:
+    """``origin`` when it is a place on Earth (latitude -90..90, longitude -180..180, ground altitude
+    -500..9000 m AMSL, all finite); else ConfigError naming ``where``."""
+    lat, lon, alt = origin.lat_deg, origin.lon_deg, origin.alt_amsl_m
+    if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
+        raise ConfigError(f"{where}: latitude {lat!r} is not in -90..90 degrees")
+    if not (math.isfinite(lon) and -180.0 <= lon <= 180.0):
+        raise ConfigError(f"{where}: longitude {lon!r} is not in -180..180 degrees")
+    if not (math.isfinite(alt) and -500.0 <= alt <= 9000.0):
+        raise ConfigError(f"{where}: ground altitude {alt!r} is not in -500..9000 m")
+    return origin
+
+
 def _origin(obj: Any, where: str) -> Origin | None:
     if obj is None:
         return None
     try:
-        return Origin(float(obj["lat_deg"]), float(obj["lon_deg"]), float(obj.get("alt_m", 0.0)))
-    except (KeyError, TypeError, ValueError) as exc:
+        origin = Origin(float(obj["lat_deg"]), float(obj["lon_deg"]), float(obj.get("alt_m", 0.0)))
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
         raise ConfigError(f"{where}: origin needs lat_deg, lon_deg (and alt_m): {exc}") from exc
+    return check_origin(origin, f"{where}: origin")
 
 
 def read_homes(path: str | Path) -> tuple[list[tuple[float, float]], Origin | None]:
@@ -39,13 +53,18 @@ def read_homes(path: str | Path) -> tuple[list[tuple[float, float]], Origin | No
         data = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read {p}: {exc}") from exc
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{p}: not JSON ({exc})") from exc
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ConfigError(f"{p}: not JSON ({type(exc).__name__})") from None
     heading = 0.0
     origin = None
     if isinstance(data, dict) and "drones" in data:
         frame = data.get("frame") or {}
-        heading = float(frame.get("heading_deg") or 0.0)
+        try:
+            heading = float(frame.get("heading_deg") or 0.0)
+        except (TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ConfigError(f"{p}: frame.heading_deg must be a number ({exc})") from exc
+        if not math.isfinite(heading):
+            raise ConfigError(f"{p}: frame.heading_deg is not finite")
         origin = _origin(frame.get("origin"), str(p))
         drones = data["drones"]
         if not isinstance(drones, list) or not drones:
@@ -62,13 +81,15 @@ def read_homes(path: str | Path) -> tuple[list[tuple[float, float]], Origin | No
         raw = data
     else:
         raise ConfigError(f"{p}: expected a show file (drones[].home_m) or a homes list")
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(f"{p}: homes must be a non-empty list of [east, north]")
     homes = []
     for i, h in enumerate(raw):
         try:
             east, north = float(h[0]), float(h[1])
-        except (TypeError, ValueError, IndexError) as exc:
-            raise ConfigError(f"{p}: home {i} must be [east, north] metres, got {h!r}") from exc
-        if not (math.isfinite(east) and math.isfinite(north)):
-            raise ConfigError(f"{p}: home {i} is not finite")
+        except (TypeError, ValueError, IndexError, KeyError, OverflowError) as exc:
+            raise ConfigError(f"{p}: home {i} must be [east, north] metres, got {str(h)[:40]}") from exc
+        if not (math.isfinite(east) and math.isfinite(north)) or max(abs(east), abs(north)) > 10_000.0:
+            raise ConfigError(f"{p}: home {i} must be finite and within 10 km of the origin")
         homes.append(_en_to_ne(east, north, heading))
     return homes, origin

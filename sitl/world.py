@@ -63,6 +63,8 @@ class World:
     sim: SimConfig = field(default_factory=SimConfig)
     signing_key: bytes | None = None
     host: str = "127.0.0.1"
+    #: folder of the persisted signing state (stream timestamps survive a restart); None: memory only
+    signing_state_dir: str | None = None
 
     def __post_init__(self) -> None:
         substeps = self.sim.physics_hz / self.sim.control_hz
@@ -88,7 +90,7 @@ class World:
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
                 try:
-                    ep = Endpoint(v, spec.port, self.host, self.signing_key)
+                    ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir)
                 except OSError as exc:
                     raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
                                       f"{exc.strerror or exc}") from exc

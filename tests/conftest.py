@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,9 @@ import pytest
 # A missing weight must fail at once, never wait on a hub that cannot be reached.
 os.environ["HF_HUB_OFFLINE"] = "1"
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The SITL keeps signing stream timestamps across restarts (sitl/signing.py); tests keep theirs apart
+# from the developer's own state folder.
+os.environ["CLIPSWARM_STATE_DIR"] = tempfile.mkdtemp(prefix="clipswarm-test-state-")
 
 #: A tiny CLIP-architecture config: real open_clip code, small enough to build in a second.
 TINY_MODEL_CFG = {

@@ -52,25 +52,25 @@ def test_setpoints_resuming_cancel_the_hold(one):
 
 def test_geofence_radius_lands(one):
     world, gcs = one
-    gcs.mav.param_set_send(1, 1, b"FENCE_RADIUS", 15.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.mav.param_set_send(1, 1, b"FENCE_RADIUS", 30.0, mavlink.MAV_PARAM_TYPE_REAL32)  # ArduPilot's minimum
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
-    _stream(world, gcs, 8.0, (30.0, 0.0, -5.0))
+    _stream(world, gcs, 10.0, (50.0, 0.0, -5.0))
     assert v.mode == 9 and v.fence_breached
     assert any(t.startswith("Fence breach (radius)") for t in _texts(gcs))
-    assert v.est_pos_ned_m()[0] < 21.0  # stopped soon after the 15 m fence
+    assert v.est_pos_ned_m()[0] < 37.0  # stopped soon after the 30 m fence
     fly(world, gcs, 15.0)
     assert not v.armed
 
 
 def test_geofence_altitude_lands(one):
     world, gcs = one
-    gcs.mav.param_set_send(1, 1, b"FENCE_ALT_MAX", 8.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.mav.param_set_send(1, 1, b"FENCE_ALT_MAX", 10.0, mavlink.MAV_PARAM_TYPE_REAL32)  # ArduPilot's minimum
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
     _stream(world, gcs, 6.0, (0.0, 0.0, -20.0))
     assert v.mode == 9 and any(t.startswith("Fence breach (altitude)") for t in _texts(gcs))
-    assert -v.est_pos_ned_m()[2] < 10.0
+    assert -v.est_pos_ned_m()[2] < 12.0
 
 
 def test_low_battery_lands_and_blocks_arming(one):

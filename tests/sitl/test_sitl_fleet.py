@@ -184,9 +184,9 @@ def test_show_homes_lockstep_duration_and_rerun(run_sitl, tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--drones", "0"], "--drones must be 1..250"),
-    (["--signing-key", "/nonexistent/key"], "cannot read signing key"),
+    (["--signing-key", "/nonexistent/key"], "signing key /nonexistent/key: cannot read it"),
     (["--fault", "meteor:sysid=1"], "unknown fault kind 'meteor'"),
-    (["--speedup", "-1"], "--speedup must be >= 0"),
+    (["--speedup", "-1"], "--speedup must be a finite number in 0..1000"),
     (["--show", "/nonexistent/show.json"], "cannot read"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message):

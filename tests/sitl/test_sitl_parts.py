@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 
 from sitl.config import VehicleConfig
 from sitl.control import sqrt_controller, wrap_pi
-from sitl.errors import ConfigError, FaultSpecError
+from sitl.errors import ConfigError, FaultSpecError, ParamRefused
 from sitl.faults import Fault, parse_fault_line, parse_fault_spec
 from sitl.fleet import FleetConfig, grid_homes, make_specs
 from sitl.homes import read_homes
@@ -76,8 +77,28 @@ def test_params_round_trip_units():
     new = set_param(cfg, "RTL_ALT", 2500)
     assert new.rtl_alt_m == pytest.approx(25.0)
     assert set_param(cfg, "FENCE_ENABLE", 0).fence_enable is False
-    assert set_param(cfg, "SYSID_THISMAV", 3) is None and set_param(cfg, "RTL_ALT", float("nan")) is None
+    assert set_param(cfg, "NOPE", 3) is None  # unknown: no answer, as ArduPilot
+    for name, value, why in (("SYSID_THISMAV", 3, "read-only"), ("RTL_ALT", float("nan"), "not finite"),
+                             ("WPNAV_SPEED", -1000, "range 10..2000 cm/s"), ("WPNAV_ACCEL", -500, "range 50..500"),
+                             ("SIM_WIND_SPD", 1e9, "range 0..40"), ("SIM_GPS_NOISE", 1e9, "range 0..20"),
+                             ("FENCE_RADIUS", float("inf"), "not finite")):
+        with pytest.raises(ParamRefused) as err:
+            set_param(cfg, name, value)
+        assert str(err.value) == f"Param denied {name}: {why}" or why in str(err.value)
+        assert len(str(err.value)) <= 50  # it goes out as one STATUSTEXT
     assert len(set(param_names())) == len(param_names())
+
+
+def test_every_parameter_has_a_range_that_holds_its_default():
+    from sitl.params import PARAMS, config_refusals, refusal
+
+    assert config_refusals(VehicleConfig()) == []
+    for name, spec in PARAMS.items():
+        assert spec.lo < spec.hi and refusal(name, spec.lo) == "" and refusal(name, spec.hi) == ""
+        assert refusal(name, spec.lo - 1) and refusal(name, spec.hi + 1) and refusal(name, float("nan"))
+        assert len(f"Param denied {name}: {refusal(name, spec.hi + 1)}") <= 50
+    windy = dataclasses.replace(VehicleConfig(), wind_speed_m_s=1e9)
+    assert config_refusals(windy) == ["SIM_WIND_SPD = 1e+09: range 0..40 m/s"]
 
 
 def test_sqrt_controller_and_wrap():
