@@ -1,7 +1,9 @@
 """The one console command, ``clipswarm``, dispatching to subcommands owned by the packages.
 
 Each subcommand is a ``main(argv) -> int`` function in its package; it is imported only when
-that subcommand runs, so ``clipswarm sitl --help`` never imports torch.
+that subcommand runs, so ``clipswarm sitl --help`` never imports torch. ``main`` always returns the
+exit code (argparse's exits included): 0 done, 1 refused / unsafe / could not write, 2 bad input
+with one line on stderr naming the flag, field or file.
 """
 
 from __future__ import annotations
@@ -42,4 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     module, func, _ = COMMANDS[name]
     entry = getattr(importlib.import_module(module), func)
-    return int(entry(rest))
+    try:
+        return int(entry(rest))
+    except SystemExit as exc:  # argparse: --help (0) or a bad flag (2, one line already printed)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)

@@ -12,16 +12,17 @@ from pathlib import Path
 
 def _common(p: argparse.ArgumentParser) -> None:
     from gcs.flightdata import FlightConfig
+    from shows.flags import path_arg
     from gcs.links import LinkConfig
     from gcs.options import add_options
     from gcs.orca import OrcaConfig
     from gcs.preflight import PreflightConfig
 
-    p.add_argument("show", type=Path, help="show file (clipswarm-show JSON)")
-    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: 64 hex characters (as clipswarm sitl)")
-    p.add_argument("--report", type=Path, help="flight report JSON (a PNG is written beside it); "
+    p.add_argument("show", type=path_arg, help="show file (clipswarm-show JSON)")
+    p.add_argument("--signing-key", type=path_arg, help="MAVLink 2 signing key file: 64 hex characters (as clipswarm sitl)")
+    p.add_argument("--report", type=path_arg, help="flight report JSON (a PNG is written beside it); "
                    "default: SHOW.flight.json beside the show")
-    p.add_argument("--rerun", type=Path, help="write planned vs flown trajectories to this .rrd file")
+    p.add_argument("--rerun", type=path_arg, help="write planned vs flown trajectories to this .rrd file")
     p.add_argument("--quiet", action="store_true", help="no progress line, events only")
     p.add_argument("--set-param", action="append", default=[], metavar="NAME=VALUE",
                    help="PARAM_SET on every vehicle before the pre-flight (ArduPilot units), e.g. WPNAV_SPEED_DN=250 "
@@ -72,7 +73,7 @@ def _progress(quiet: bool):  # noqa: ANN202
 def _run(args: argparse.Namespace, addresses: list, key: bytes | None, configs: tuple,
          on_tick=None, extra: dict | None = None) -> int:  # noqa: ANN001
     from gcs.errors import FlightAborted, GcsError, PreflightFailed
-    from gcs.session import Outputs, fly_show, png_path
+    from gcs.session import Outputs, fly_show, png_path, refused_path
 
     flight_cfg, pre_cfg, link_cfg = configs
     report = args.report or args.show.with_name(args.show.stem + ".flight.json")
@@ -99,7 +100,7 @@ def _run(args: argparse.Namespace, addresses: list, key: bytes | None, configs: 
             origin_lat_lon_deg=getattr(args, "origin_ll", None))
     except PreflightFailed as exc:
         _say(exc.report.table())  # type: ignore[attr-defined]
-        _say(f"clipswarm: {exc}")
+        _say(f"clipswarm: {exc} (report: {refused_path(report)})")
         return 1
     except FlightAborted as exc:
         _say(f"clipswarm: flight not started: {exc}")
@@ -208,7 +209,9 @@ def rehearse_main(argv: list[str]) -> int:
     p = FlagParser(prog="clipswarm rehearse", description="Rehearse a show against a simulated "
                                 "JSBSim fleet (clipswarm sitl) started with the show's homes.")
     _common(p)
-    p.add_argument("--faults", type=Path, help="faults file (JSON lines or specs as clipswarm sitl reads; at_s "
+    from shows.flags import path_arg
+
+    p.add_argument("--faults", type=path_arg, help="faults file (JSON lines or specs as clipswarm sitl reads; at_s "
                    "in show seconds), e.g. {\"kind\": \"link_loss\", \"sysid\": 3, \"at_s\": 30, \"duration_s\": 10}")
     add_options(p, RehearsalConfig)
     args = p.parse_args(argv)

@@ -37,6 +37,11 @@ def png_path(report_json: Path) -> Path:
     return report_json.with_suffix(".png")
 
 
+def refused_path(report_json: Path) -> Path:
+    """Where a refused flight's report goes (``<stem>.refused.json``), so an earlier flight's report stays."""
+    return report_json.with_name(report_json.stem + ".refused.json")
+
+
 def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | None,
              flight_cfg: FlightConfig, preflight_cfg: PreflightConfig, link_cfg: LinkConfig,
              outputs: Outputs, origin_lat_lon_deg: tuple[float, float] | None = None,
@@ -67,7 +72,7 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
         if not pre.ok or pre.frame is None:
             if outputs.report_json is not None:
                 write_report({"show": show.title, "landed": False, "refused": pre.summary(),
-                              "preflight": pre.to_dict(), "events": []}, outputs.report_json)
+                              "preflight": pre.to_dict(), "events": []}, refused_path(outputs.report_json))
             raise PreflightFailed(pre, pre.summary())
         flight = Flight(fleet, show, pre.frame, flight_cfg, on_progress=on_progress, on_event=on_event)
         flight.on_tick = on_tick

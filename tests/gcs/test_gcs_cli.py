@@ -49,7 +49,8 @@ def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_pat
     assert code == 1
     out = capsys.readouterr().err
     assert "pre-flight refused" in out and "from its show home" in out
-    assert json.loads(report.read_text())["landed"] is False
+    assert json.loads(report.with_name("rep.refused.json").read_text())["landed"] is False
+    assert not report.exists()
     base = free_ports(2)
     with SitlThread([(0.0, 0.0), (0.0, 4.0)], base, 5.0):
         code = main(["fly", str(show_file), "--fleet", f"udpout:127.0.0.1:{base}+2", "--report", str(report),
@@ -77,8 +78,7 @@ def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, caps
 
 def test_help_lists_every_default(capsys) -> None:  # noqa: ANN001
     for cmd in ("fly", "rehearse"):
-        with pytest.raises(SystemExit):
-            main([cmd, "--help"])
+        assert main([cmd, "--help"]) == 0
         out = capsys.readouterr().out
         for flag in ("--rate-hz", "--drift-land-m", "--orca-radius-m", "--home-tolerance-m", "--ack-timeout-s"):
             assert flag in out

@@ -119,7 +119,8 @@ def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path)
     checks = {v.sysid: v.problems for v in exc.value.report.vehicles}
     assert any("battery 100% < 101%" in p for p in checks[1])
     assert checks[2] == ["no heartbeat within 2 s"]
-    saved = json.loads((tmp_path / "refused.json").read_text())
+    assert not (tmp_path / "refused.json").exists()  # a refusal leaves the flight report's path alone
+    saved = json.loads((tmp_path / "refused.refused.json").read_text())
     assert saved["landed"] is False and "refused" in saved["refused"]
 
 
