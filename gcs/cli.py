@@ -12,11 +12,11 @@ from pathlib import Path
 
 def _common(p: argparse.ArgumentParser) -> None:
     from gcs.flightdata import FlightConfig
-    from shows.flags import path_arg
     from gcs.links import LinkConfig
     from gcs.options import add_options
     from gcs.orca import OrcaConfig
     from gcs.preflight import PreflightConfig
+    from shows.flags import path_arg
 
     p.add_argument("show", type=path_arg, help="show file (clipswarm-show JSON)")
     p.add_argument("--signing-key", type=path_arg, help="MAVLink 2 signing key file: 64 hex characters (as clipswarm sitl)")
@@ -40,7 +40,6 @@ def _configs(args: argparse.Namespace, speedup: float, clock: str):  # noqa: ANN
     from gcs.options import build
     from gcs.orca import OrcaConfig
     from gcs.preflight import PreflightConfig
-
     from shows.errors import SettingError
 
     try:
@@ -116,20 +115,20 @@ def _run(args: argparse.Namespace, addresses: list, key: bytes | None, configs: 
             signal.signal(s, h)
     r = outcome.report or {}
     cp = r.get("closest_pair") or {}
-    _say(f"\nlanded={r.get('landed')} aborted={r.get('aborted')} crashed={r.get('crashed')} closest pair {cp.get('distance_m')} m "
+    _say(f"\nlanded={r.get('landed')} flown={r.get('flown')} aborted={r.get('aborted')} crashed={r.get('crashed')} "
+         f"left the show: {r.get('left_show')} closest pair {cp.get('distance_m')} m "
          f"(sysid {cp.get('a')}-{cp.get('b')} at {cp.get('t_s')} s) tracking rms mean "
          f"{r['tracking_summary']['rms_m_mean']} m max {r['tracking_summary']['max_m']} m; "
          f"report {report} (+ {png_path(report).name})")
-    return 0 if r.get("landed") and not r.get("aborted") else 1
+    # 0 only when the show was flown as planned: every vehicle through its whole show, and all down
+    return 0 if r.get("landed") and r.get("flown") and not r.get("aborted") else 1
 
 
 def _load(args: argparse.Namespace, prog: str) -> bytes | None:
     from gcs.errors import ConfigError
-    from gcs.links import read_signing_key
+    from gcs.signing import read_signing_key
     from shows.errors import ShowFileError
-    from shows.io import read_show
-
-    from shows.io import check_output_path
+    from shows.io import check_output_path, read_show
 
     args.params = []
     for item in args.set_param:

@@ -32,7 +32,7 @@ from typing import Any, NoReturn
 from .errors import SettingError
 
 __all__ = ["Bounds", "FlagParser", "add_options", "bounded", "build", "check_number", "field_docs",
-           "flag_name", "path_arg", "validate"]
+           "flag_name", "one_of", "path_arg", "validate"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,13 @@ def bounded(default: Any, *, ge: float | None = None, gt: float | None = None, l
     return dataclasses.field(default=default, metadata={"bounds": b})
 
 
+def one_of(default: str, choices: tuple[str, ...]) -> Any:
+    """A dataclass field holding one of ``choices`` (argparse offers exactly those)."""
+    if default not in choices:
+        raise ValueError(f"default {default!r} not among {choices}")
+    return dataclasses.field(default=default, metadata={"choices": tuple(choices)})
+
+
 def _number_kind(f: dataclasses.Field) -> type | None:
     kind = type(f.default) if f.default is not dataclasses.MISSING else None
     return kind if kind in (int, float) else None
@@ -101,6 +108,9 @@ def validate(obj: Any) -> None:
         kind = _number_kind(f)
         if kind is not None:
             check_number(f.name, getattr(obj, f.name), kind, f.metadata.get("bounds"))
+        choices = f.metadata.get("choices")
+        if choices is not None and getattr(obj, f.name) not in choices:
+            raise SettingError(f.name, f"must be one of {', '.join(choices)}; got {getattr(obj, f.name)!r}")
 
 
 @cache
@@ -157,7 +167,8 @@ def add_options(parser: argparse.ArgumentParser, cls: type, prefix: str = "", sk
             group.add_argument(flag_name(f.name, prefix), dest=dest, default=f.default,
                                action=argparse.BooleanOptionalAction, help=helptext)
         elif kind is str:
-            group.add_argument(flag_name(f.name, prefix), dest=dest, default=f.default, help=helptext)
+            group.add_argument(flag_name(f.name, prefix), dest=dest, default=f.default, help=helptext,
+                               choices=f.metadata.get("choices"))
         else:
             group.add_argument(flag_name(f.name, prefix), dest=dest, type=_parse_number(kind, bounds),
                                default=f.default, help=helptext)

@@ -281,6 +281,16 @@ class AtomicOutputs:
         self._pending.append((tmp, path))
         return tmp
 
+    def discard(self, path: str | Path) -> None:
+        """Leave path as it was after all (its temp goes)."""
+        keep = []
+        for tmp, target in self._pending:
+            if target == Path(path):
+                tmp.unlink(missing_ok=True)
+            else:
+                keep.append((tmp, target))
+        self._pending = keep
+
     def __exit__(self, kind: type | None, exc: BaseException | None, tb: object) -> None:
         try:
             if kind is None:
@@ -354,11 +364,16 @@ def replace_dir(folder: str | Path, files: Iterable[tuple[str, bytes]], ours: re
     return count
 
 
-def write_show(show: Show, path: str | Path) -> None:
-    """Write the show file atomically (validating it first by reading its own dict back)."""
+def show_text(show: Show) -> str:
+    """The show file text, validated by reading it back (ShowFileError if our reader would reject it)."""
     text = show_to_json(show)
     show_from_dict(json.loads(text))  # never write a file our reader would reject
-    write_atomic(path, text.encode("utf-8"))
+    return text
+
+
+def write_show(show: Show, path: str | Path) -> None:
+    """Write the show file atomically (validating it first by reading its own dict back)."""
+    write_atomic(path, show_text(show).encode("utf-8"))
 
 
 # ----------------------------------------------------------------------------- reading

@@ -1,4 +1,8 @@
-"""``clipswarm plan``: words → formations (cached CLIP searches) → a checked show file + storyboard PNG."""
+"""``clipswarm plan``: words → formations (cached CLIP searches) → a checked show file + storyboard PNG.
+
+Every setting is checked before any search starts (one line, exit 2); the show, its storyboard and the
+Rerun recording are written together or not at all (a failed plan leaves earlier outputs as they were).
+"""
 
 from __future__ import annotations
 
@@ -7,26 +11,14 @@ import hashlib
 import json
 import sys
 from collections.abc import Sequence
-from dataclasses import fields, replace
 from pathlib import Path
 
+from shows.flags import FlagParser, add_options, build, path_arg
 from shows.model import SafetyEnvelope
 
-from .config import ComposeConfig, field_docs
+from .config import ComposeConfig
 
 DEFAULT_CACHE = Path("~/.cache/clipswarm/shapes")
-#: ComposeConfig fields the command line does not expose (set in code).
-_HIDDEN = {"safety", "idle_rgb"}
-
-
-def _add_dataclass_flags(group: argparse._ArgumentGroup, cls: type, prefix: str = "") -> None:
-    docs = field_docs(cls)
-    for f in fields(cls):
-        if f.name in _HIDDEN:
-            continue
-        group.add_argument(f"--{prefix}{f.name.replace('_', '-')}", dest=f"{prefix.replace('-', '_')}{f.name}",
-                           type=type(f.default), default=f.default,
-                           help=f"{docs.get(f.name, f.name)} (default: %(default)s)")
 
 
 def build_plan_parser() -> argparse.ArgumentParser:
@@ -34,7 +26,7 @@ def build_plan_parser() -> argparse.ArgumentParser:
     from planner.cli import DEFAULT_SCORER
     from planner.shape import add_search_arguments
 
-    p = argparse.ArgumentParser(
+    p = FlagParser(
         prog="clipswarm plan",
         description="Search a formation for each word (reusing cached results), compose them into a timed, "
         "collision-free show for --drones drones, check it, and write the show file and a storyboard PNG.",
@@ -42,15 +34,15 @@ def build_plan_parser() -> argparse.ArgumentParser:
     p.add_argument("words", help='comma-separated words, e.g. "cat, lemon, apple"')
     p.add_argument("--scorer", default=DEFAULT_SCORER, help="scorer spec, e.g. openclip:ViT-B-32/openai (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed of every word's search (default: %(default)s)")
-    p.add_argument("--out", type=Path, default=Path("show.json"), help="show file to write; the storyboard goes "
+    p.add_argument("--out", type=path_arg, default=Path("show.json"), help="show file to write; the storyboard goes "
                    "beside it as <out>.png (default: %(default)s)")
     p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="folder of cached shape results (default: %(default)s)")
-    p.add_argument("--rerun", type=Path, default=None, help="record the searches and the show to this .rrd file")
+    p.add_argument("--rerun", type=path_arg, default=None, help="record the searches and the show to this .rrd file")
     p.add_argument("--title", default="", help="show title (default: the words)")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     add_search_arguments(p)
-    _add_dataclass_flags(p.add_argument_group("composition"), ComposeConfig)
-    _add_dataclass_flags(p.add_argument_group("safety envelope"), SafetyEnvelope)
+    add_options(p, ComposeConfig, title="composition")
+    add_options(p, SafetyEnvelope, title="safety envelope")
     return p
 
 
@@ -113,6 +105,7 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
 def plan_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``clipswarm plan``: 0 ok, 1 no safe show / cannot write, 2 bad input."""
     from planner.errors import PlannerError
+    from shows.errors import OutputError, OutputPathError, SettingError, ShowError
 
     from .errors import ComposeError, ComposeInputError
 
@@ -122,46 +115,81 @@ def plan_main(argv: Sequence[str] | None = None) -> int:
         print("clipswarm plan: empty word in the list", file=sys.stderr)
         return 2
     try:
-        return _run_plan(args, words)
-    except (PlannerError, ComposeInputError) as exc:
+        compose_cfg = plan_config(args, words)
+        return _run_plan(args, words, compose_cfg)
+    except (PlannerError, ComposeInputError, SettingError, OutputPathError) as exc:
         print(f"clipswarm plan: {exc}", file=sys.stderr)
         return 2
-    except ComposeError as exc:
+    except (ComposeError, OutputError) as exc:
         print(f"clipswarm plan: {exc}", file=sys.stderr)
+        return 1
+    except ShowError as exc:  # the composed show is outside what a show file may hold (nothing written)
+        print(f"clipswarm plan: the composed show cannot be written: {exc}", file=sys.stderr)
         return 1
     except OSError as exc:
         print(f"clipswarm plan: cannot write output: {exc}", file=sys.stderr)
         return 1
 
 
-def _run_plan(args: argparse.Namespace, words: list[str]) -> int:
-    from shows.io import write_atomic, write_show
+def plan_config(args: argparse.Namespace, words: list[str]) -> ComposeConfig:
+    """The composition settings of ``plan`` from its flags, with every check that needs no search:
+    ranges (SettingError naming the flag), text lengths, and the output paths (OutputPathError)."""
+    from shows.errors import SettingError
+    from shows.io import MAX_TEXT, check_output_path
+
+    compose_cfg = build(ComposeConfig, args, safety=build(SafetyEnvelope, args))
+    title = args.title or ", ".join(words)
+    if len(title) > MAX_TEXT["title"]:
+        raise SettingError("--title", f"the show title is {len(title)} characters; at most {MAX_TEXT['title']}")
+    long = [w for w in words if len(w) > MAX_TEXT["word"]]
+    if long:
+        raise SettingError("words", f"a word of {len(long[0])} characters; at most {MAX_TEXT['word']}")
+    check_output_path(args.out, "--out")
+    if not args.out.name or args.out.suffix == ".png":
+        raise SettingError("--out", f"{args.out} cannot be a show file (its storyboard would overwrite it)")
+    check_output_path(args.out.with_suffix(".png"), "storyboard")
+    if args.rerun is not None:
+        if args.rerun.resolve() in (args.out.resolve(), args.out.with_suffix(".png").resolve()):
+            raise SettingError("--rerun", "must differ from the show file and its storyboard")
+        check_output_path(args.rerun, "--rerun")
+    return compose_cfg
+
+
+def _run_plan(args: argparse.Namespace, words: list[str], compose_cfg: ComposeConfig) -> int:
+    from shows.io import AtomicOutputs, show_text
     from shows.review import ShowRecorder
 
     from .compose import FormationInput, compose_show
     from .storyboard import storyboard_png
 
-    safety = SafetyEnvelope(**{f.name: getattr(args, f.name) for f in fields(SafetyEnvelope)})
-    compose_cfg = replace(ComposeConfig(), safety=safety,
-                          **{f.name: getattr(args, f.name) for f in fields(ComposeConfig) if f.name not in _HIDDEN})
-    recorder = ShowRecorder.to_file(str(args.rerun), "clipswarm-plan") if args.rerun else None
-    results = _shapes(args, words, recorder)
-    formations = [FormationInput(word=r.word, points=r.points, colour=r.colour, colour_rgb=tuple(r.colour_rgb),
-                                 prompt=r.prompt, scorer=r.scorer, score=r.score) for r in results]
-    meta = {"words": words, "seed": args.seed, "scorer_spec": args.scorer,
-            "search": results[0].settings if results else {}}
-    outcome = compose_show(formations, len(results[0].points), compose_cfg, title=args.title or ", ".join(words),
-                           meta=meta)
-    write_show(outcome.show, args.out)
     png = args.out.with_suffix(".png")
-    write_atomic(png, storyboard_png(outcome.show))
+    with AtomicOutputs() as out:  # all three outputs change together, or none does
+        rrd = out.reserve(args.rerun) if args.rerun else None
+        recorder = ShowRecorder.to_file(str(rrd), "clipswarm-plan") if rrd else None
+        try:
+            results = _shapes(args, words, recorder)
+            formations = [FormationInput(word=r.word, points=r.points, colour=r.colour,
+                                         colour_rgb=tuple(r.colour_rgb), prompt=r.prompt, scorer=r.scorer,
+                                         score=r.score) for r in results]
+            meta = {"words": words, "seed": args.seed, "scorer_spec": args.scorer,
+                    "search": results[0].settings if results else {}}
+            outcome = compose_show(formations, len(results[0].points), compose_cfg,
+                                   title=args.title or ", ".join(words), meta=meta)
+            out.write(args.out, show_text(outcome.show).encode("utf-8"))
+            out.write(png, storyboard_png(outcome.show))
+            if recorder is not None:
+                recorder.log_show(outcome.show)
+        finally:
+            if recorder is not None:
+                recorder.finish()
+        if recorder is not None and recorder.failed:
+            out.discard(args.rerun)
+            print(f"clipswarm plan: warning: Rerun recording failed, {args.rerun} not written", file=sys.stderr)
     for tr in outcome.transitions:
         print(f"transition to {tr['to']}: {tr['method']}, {tr['duration_s']:.1f} s"
               f" ({tr['straight_conflicts']} straight-line conflicts)")
     print("\n".join(outcome.report.summary_lines()))
     print(f"wrote {args.out} and {png}")
-    if recorder is not None:
-        recorder.log_show(outcome.show)
-        recorder.close()
+    if recorder is not None and not recorder.failed:
         print(f"wrote {args.rerun}")
     return 0

@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 from planner.compose import ComposeConfig, ComposeInputError, FormationInput, compose_show
 from planner.compose.geometry import ground_grid
 from planner.compose.synthetic import SHAPE_RGB, synthetic_points
+from shows.errors import SettingError
 from shows.io import show_from_dict, show_to_dict
 
 WORDS = ("circle", "heart", "star")
@@ -87,8 +88,10 @@ def test_dense_formations_are_layered_in_depth() -> None:
 def test_bad_inputs_are_refused() -> None:
     with pytest.raises(ComposeInputError, match="expected"):
         compose_show([FormationInput("x", np.zeros((5, 2)))], 6)
-    with pytest.raises(ComposeInputError, match="unknown transition"):
-        compose_show([FormationInput("x", synthetic_points("circle", 6))], 6, replace(ComposeConfig(), transition="x"))
+    with pytest.raises(SettingError, match="^transition: must be one of auto, straight, stagger, orca; got 'x'$"):
+        replace(ComposeConfig(), transition="x")  # refused where it is made, naming the field
+    with pytest.raises(SettingError, match=r"^hold_s: must be > 0 and <= 3600 s, got nan$"):
+        replace(ComposeConfig(), hold_s=float("nan"))
     with pytest.raises(ComposeInputError, match="ceiling"):
         compose_show([FormationInput("x", synthetic_points("circle", 6))], 6,
                      replace(ComposeConfig(), size_m=200.0))
