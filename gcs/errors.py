@@ -48,6 +48,27 @@ class CommandTimeout(CommandError):
         super().__init__(sysid, command, f"not acknowledged after {attempts} attempts ({timeout_s:g} s each)")
 
 
+class CommandSuperseded(CommandError):
+    """A newer command of the same kind went to the vehicle before this one was acknowledged (a
+    COMMAND_ACK names only the command id, so the two cannot be told apart: the newer one wins)."""
+
+    def __init__(self, sysid: int, command: str, by: str) -> None:
+        self.by = by
+        super().__init__(sysid, command, f"superseded by {by} before it was acknowledged")
+
+
+class ParamRejected(GcsError):
+    """A vehicle did not take a PARAM_SET: it kept its old value (with its reason) or never answered."""
+
+    def __init__(self, sysid: int, name: str, value: float, detail: str) -> None:
+        self.sysid, self.name, self.value, self.detail = sysid, name, value, detail
+        super().__init__(f"vehicle sysid {sysid}: PARAM_SET {name}={value:g} {detail}")
+
+
+class FleetSilent(GcsError):
+    """Every vehicle still to be landed went silent for longer than the flight waits."""
+
+
 class PreflightFailed(GcsError):
     """Pre-flight checks refused the flight; ``report`` holds every check of every vehicle."""
 

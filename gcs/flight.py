@@ -57,6 +57,8 @@ class Flight:
         self.led_last_t = np.full(n, -np.inf)
         self.crashed = np.zeros(n, bool)
         self.takeoff_tries = np.zeros(n, int)
+        #: flew its whole show: reached its own landing time in the show (or is not in the show's air)
+        self.completed = np.zeros(n, bool)
         self.on_ground_armed_s = np.full(n, np.nan)
         self.record = FlightRecord([link.sysid for link in fleet.links])
         self.worst = (math.inf, 0, 0, 0.0)
@@ -97,10 +99,10 @@ class Flight:
             ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)),
         ):
             results = fleet.run_commands([(link.sysid, cmd, params) for link in fleet.links])
-            for r in results.values():
+            for r in results:
                 if r.attempts > 1:
                     self.event(r.sysid, "retry", f"{r.command}: {r.attempts} attempts")
-            bad = [r for r in results.values() if not r.ok]
+            bad = [r for r in results if not r.ok]
             if bad or self._abort_requests:
                 self._disarm_all()
                 why = "; ".join(str(r.error) for r in bad[:3]) or self._abort_reason
@@ -123,8 +125,14 @@ class Flight:
         period_wall = self.dt_show_s / max(cfg.speedup, 1e-6)
         next_wall = time.monotonic()
         last_progress = -math.inf
+        advanced_wall, last_t = time.monotonic(), -math.inf
         while True:
             self.t = self.clock.now()
+            if self.t > last_t:
+                advanced_wall, last_t = time.monotonic(), self.t
+            elif time.monotonic() - advanced_wall > cfg.stall_timeout_s:
+                self._stalled(time.monotonic() - advanced_wall)
+                break
             if self.on_tick is not None:
                 self.on_tick(self.t)
             c0 = time.perf_counter()
@@ -132,7 +140,7 @@ class Flight:
             self.record.tick_ms.append((time.perf_counter() - c0) * 1e3)
             if all(Role(r) in (Role.DONE, Role.OUT) for r in self.role):
                 break
-            if self.t > self.tl.end_s + cfg.landed_timeout_s:
+            if not self.t <= self.tl.end_s + cfg.landed_timeout_s:
                 self._give_up()
                 break
             now = time.monotonic()
@@ -147,7 +155,19 @@ class Flight:
         self.record.final_armed = [link.state.armed for link in self.fleet.links]
         self.record.crashed = [link.sysid for i, link in enumerate(self.fleet.links) if self.crashed[i]]
         self.record.final_role = [int(r) for r in self.role]
+        self.record.completed = [bool(c) for c in self.completed]
         return self.record
+
+    def _stalled(self, waited_s: float) -> None:
+        """The show clock has not moved for ``stall_timeout_s`` of wall time (on the vehicle clock: no
+        vehicle heard): stop waiting, tell what is known, send LAND to whoever may still hear it."""
+        left = [link.sysid for i, link in enumerate(self.fleet.links) if Role(self.role[i]) not in (Role.DONE, Role.OUT)]
+        self.record.stalled = True
+        self.event(0, "fleet_silent", f"show clock stalled at {self.t:.1f} s for {waited_s:.0f} s wall (no vehicle "
+                   f"heard); {len(left)} vehicle(s) not landed: {left[:10]}; LAND sent")
+        for sysid in left:
+            self.fleet.set_mode(sysid, "LAND")
+        self.fleet.wait(lambda: not self.fleet.pending, 2.0)
 
     def _give_up(self) -> None:
         for i, link in enumerate(self.fleet.links):
@@ -264,6 +284,7 @@ class Flight:
             if r == Role.GROUND:
                 if not np.isfinite(tl.liftoff_s[i]):
                     self.role[i] = Role.OUT
+                    self.completed[i] = True  # nothing to fly
                     if st.armed:
                         fleet.send_command(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
                 elif t >= tl.liftoff_s[i]:
@@ -287,6 +308,7 @@ class Flight:
                     continue
             if Role(self.role[i]) == Role.SHOW:
                 if t >= tl.land_s[i]:
+                    self.completed[i] = not self.record.aborted
                     self._land(i, Role.LAND, "", "")
                     continue
                 err = float(np.linalg.norm(pos[i] - plan[i]))

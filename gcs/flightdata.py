@@ -61,6 +61,8 @@ class FlightConfig:
     """Resend each vehicle's colour at least this often (show seconds)."""
     abort_speed_m_s: float = bounded(2.0, ge=0.1, le=20, unit="m/s")
     """Speed of the abort move to each vehicle's landing column."""
+    stall_timeout_s: float = bounded(20.0, ge=1, le=3600, unit="s")
+    """The show clock standing still this long (wall seconds; on the vehicle clock: no vehicle heard) ends the flight: LAND is sent, the report says so, exit 1."""
     orca: OrcaConfig = field(default_factory=OrcaConfig)
 
     def __post_init__(self) -> None:
@@ -109,3 +111,7 @@ class FlightRecord:
     aborted: bool = False
     #: system ids of the vehicles that reported a crash (MAV_STATE_EMERGENCY)
     crashed: list[int] = field(default_factory=list)
+    #: per vehicle: flew its whole show (reached its landing time in the show, not by a failsafe)
+    completed: list[bool] = field(default_factory=list)
+    #: the flight ended because the show clock stood still (no vehicle heard)
+    stalled: bool = False

@@ -4,7 +4,8 @@
 sent from), decodes every datagram into :class:`VehicleState` and, with a key, signs what it sends and
 drops whatever is unsigned or wrongly signed. ``Fleet`` polls every link through one selector and
 tracks commands (COMMAND_LONG) until their COMMAND_ACK, retrying on timeout; failures name the vehicle
-and the command. Nothing here blocks except :meth:`Fleet.wait` / :meth:`Fleet.run_commands`.
+and the command. Nothing here blocks except :meth:`Fleet.wait`, :meth:`Fleet.run_commands` and
+:meth:`Fleet.set_param`, each with a deadline. Signing: ``gcs/signing.py``.
 """
 
 from __future__ import annotations
@@ -17,16 +18,14 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import CommandError, CommandRejected, CommandTimeout, ConfigError, SigningKeyError
+from gcs.errors import CommandError, CommandRejected, CommandSuperseded, CommandTimeout, ConfigError
+from gcs.signing import SignedMAVLink, wall_timestamp
 from shows.flags import bounded, validate
 
-#: MAVLink signing timestamps count 10 us units since 2015-01-01 00:00 UTC
-SIGNING_EPOCH_S = 1420070400
 #: ArduPilot Copter custom mode numbers
 COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
 MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
@@ -45,23 +44,6 @@ CMD_NAMES = {
 }
 #: type_mask for position + velocity feed-forward (accelerations, yaw and yaw rate ignored)
 MASK_POS_VEL = 0b0000_1101_1100_0000
-
-
-def read_signing_key(path: str | Path) -> bytes:
-    """Read a key file: the 32-byte MAVLink 2 signing key as 64 hex characters (whitespace ignored).
-
-    The same format as ``clipswarm sitl --signing-key``.
-    """
-    try:
-        text = "".join(Path(path).read_text(encoding="ascii").split())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SigningKeyError(f"cannot read signing key {path}: {exc}") from exc
-    if len(text) != 64:
-        raise SigningKeyError(f"signing key {path} must be 64 hex characters, got {len(text)}")
-    try:
-        return bytes.fromhex(text)
-    except ValueError as exc:
-        raise SigningKeyError(f"signing key {path} is not hexadecimal") from exc
 
 
 _URL = re.compile(r"^udpout:([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
@@ -120,6 +102,8 @@ class VehicleState:
     dropped: int = 0
     #: parameters the vehicle reported (PARAM_VALUE), by name
     params: dict[str, float] = field(default_factory=dict)
+    #: when each parameter was last reported (wall)
+    param_wall_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def mode_name(self) -> str:
@@ -147,7 +131,7 @@ class Link:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
         self.sock.setblocking(False)
         self.sock.connect(self.address)
-        self.mav = mavlink.MAVLink(self, srcSystem=source_system, srcComponent=source_component)
+        self.mav = SignedMAVLink(self, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
         self.sent = 0
         if signing_key is not None:
@@ -155,7 +139,7 @@ class Link:
             s.secret_key = bytes(signing_key)
             s.sign_outgoing = True
             s.link_id = 1
-            s.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+            s.timestamp = wall_timestamp()
             s.allow_unsigned_callback = lambda _mav, _msg_id: False
         self.on_ack: Callable[[Link, Any], None] | None = None
 
@@ -235,13 +219,20 @@ class Link:
             st.statustexts.append((now, int(msg.severity), text.rstrip("\x00")))
         elif kind == "PARAM_VALUE":
             name = msg.param_id if isinstance(msg.param_id, str) else bytes(msg.param_id).decode("ascii", "replace")
-            st.params[name.split("\x00", 1)[0]] = float(msg.param_value)
+            name = name.split("\x00", 1)[0]
+            st.params[name] = float(msg.param_value)
+            st.param_wall_s[name] = now
         elif kind == "COMMAND_ACK" and self.on_ack is not None:
             self.on_ack(self, msg)
 
     # ------------------------------------------------------------------ sending
     def heartbeat(self) -> None:
         """GCS heartbeat (also tells the vehicle where to send its telemetry)."""
+        sg = self.mav.signing
+        if sg.sign_outgoing:
+            # pymavlink counts up by one per frame: keep our signing clock on wall time, so that a
+            # vehicle that restarts (and remembers our stream) never sees us as a replay
+            sg.timestamp = max(sg.timestamp, wall_timestamp())
         self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
 
     def command_long(self, command: int, params: tuple[float, ...], confirmation: int = 0) -> None:
@@ -271,6 +262,15 @@ class Link:
         """LED_CONTROL custom_len 3: solid RGB (ArduPilot with NTF_LED_OVERRIDE; instance/pattern 42 as Skybrush)."""
         r, g, b = (max(0, min(255, int(c))) for c in rgb)
         self.mav.led_control_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, 42, 42, 3, [r, g, b] + [0] * 21)
+
+
+def command_name(command_id: int, params: tuple[float, ...]) -> str:
+    """How errors name a command: 'arm', 'set mode GUIDED', 'NAV_TAKEOFF', ..."""
+    if command_id == mavlink.MAV_CMD_DO_SET_MODE and len(params) > 1:
+        return f"set mode {MODE_NAMES.get(int(params[1]), int(params[1]))}"
+    if command_id == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and params:
+        return "arm" if params[0] > 0.5 else "disarm"
+    return CMD_NAMES.get(command_id, str(command_id))
 
 
 @dataclass
@@ -373,7 +373,9 @@ class Fleet:
         return n
 
     def sleep_until(self, wall_s: float) -> None:
-        """Keep polling until ``time.monotonic()`` reaches ``wall_s``."""
+        """Keep polling until ``time.monotonic()`` reaches ``wall_s`` (a finite time)."""
+        if not math.isfinite(wall_s):
+            raise ValueError(f"sleep_until needs a finite time, got {wall_s!r}")
         while True:
             left = wall_s - time.monotonic()
             if left <= 0:
@@ -392,13 +394,18 @@ class Fleet:
     # ------------------------------------------------------------------ commands
     def send_command(self, sysid: int, command_id: int, params: tuple[float, ...],
                      done: Callable[[CommandResult], None] | None = None) -> None:
-        """Send a COMMAND_LONG now; it is retried until acknowledged, then ``done`` (if any) is called."""
+        """Send a COMMAND_LONG now; it is retried until acknowledged, then ``done`` (if any) is called.
+
+        A COMMAND_ACK names only the command id, so one command of each id can be in flight per
+        vehicle: a newer one supersedes an unacknowledged older one, whose ``done`` is then called at
+        once with a :class:`CommandSuperseded` error (never lost).
+        """
         now = time.monotonic()
-        name = CMD_NAMES.get(command_id, str(command_id))
-        if command_id == mavlink.MAV_CMD_DO_SET_MODE:
-            name = f"set mode {MODE_NAMES.get(int(params[1]), int(params[1]))}"
-        elif command_id == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            name = "arm" if params[0] > 0.5 else "disarm"
+        name = command_name(command_id, params)
+        old = self.pending.pop((sysid, command_id), None)
+        if old is not None:
+            err = CommandSuperseded(sysid, old.name, name)
+            self._finish(CommandResult(sysid, old.name, False, None, old.attempts, err), old)
         self.pending[(sysid, command_id)] = _Pending(command_id, name, tuple(params), now, now, 1, done)
         self.link(sysid).command_long(command_id, params)
 
@@ -440,19 +447,55 @@ class Fleet:
         if p.done is not None:
             p.done(result)
 
-    def run_commands(self, requests: list[tuple[int, int, tuple[float, ...]]]) -> dict[int, CommandResult]:
-        """Send (sysid, command_id, params) to many vehicles at once; wait for every ACK or give-up."""
-        results: dict[int, CommandResult] = {}
-        for sysid, cmd, params in requests:
-            self.send_command(sysid, cmd, params, done=lambda r: results.__setitem__(r.sysid, r))
-        while len(results) < len(requests):
+    def run_commands(self, requests: list[tuple[int, int, tuple[float, ...]]]) -> list[CommandResult]:
+        """Send (sysid, command_id, params) to many vehicles at once; wait for every ACK or give-up.
+
+        Returns one result per request, in request order. Requests with the same vehicle and command
+        id go one after the other (a COMMAND_ACK cannot tell them apart); the wait is bounded by the
+        retries of every command plus a margin, after which the rest are reported as timed out.
+        """
+        results: list[CommandResult | None] = [None] * len(requests)
+        waiting = list(range(len(requests)))
+        busy: set[tuple[int, int]] = set()
+        per_try = self.cfg.ack_timeout_s * (self.cfg.retries + 1)
+
+        def start_ready() -> None:
+            for k in list(waiting):
+                sysid, cmd, params = requests[k]
+                if (sysid, cmd) in busy:
+                    continue
+                waiting.remove(k)
+                busy.add((sysid, cmd))
+                self.send_command(sysid, cmd, params, done=lambda r, k=k, key=(sysid, cmd): finish(k, key, r))
+
+        def finish(k: int, key: tuple[int, int], r: CommandResult) -> None:
+            results[k] = r
+            busy.discard(key)
+
+        waves = max((sum(1 for s, c, _ in requests if (s, c) == (s0, c0)) for s0, c0, _ in requests), default=0)
+        deadline = time.monotonic() + waves * per_try + 2.0
+        start_ready()
+        while any(r is None for r in results) and time.monotonic() < deadline:
             self.poll(0.02)
-        return results
+            start_ready()
+        for k, r in enumerate(results):
+            if r is None:
+                sysid, cmd, params = requests[k]
+                name = command_name(cmd, params)
+                self.pending.pop((sysid, cmd), None)
+                err = CommandTimeout(sysid, name, self.cfg.retries + 1, self.cfg.ack_timeout_s)
+                results[k] = CommandResult(sysid, name, False, None, self.cfg.retries + 1, err)
+        return [r for r in results if r is not None]
 
     def set_param(self, name: str, value: float, sysids: Iterable[int] | None = None) -> list[int]:
         """PARAM_SET on every vehicle (or those of ``sysids``) until its PARAM_VALUE echoes ``value``;
-        returns the sysids that did not."""
-        def done(link: Link) -> bool:
+        returns the sysids that did not (see :meth:`param_refusal` for why).
+
+        A vehicle that answers with another value has refused (ArduPilot keeps the old value and says
+        why): it is not asked again. One that does not answer is asked again, up to the retries; the
+        whole wait is bounded by (retries + 1) x the ack timeout.
+        """
+        def confirmed(link: Link) -> bool:
             got = link.state.params.get(name)
             return got is not None and abs(got - value) <= 1e-3 * max(1.0, abs(value))
 
@@ -460,12 +503,24 @@ class Fleet:
         for link in links:
             link.state.params.pop(name, None)  # only an answer to this PARAM_SET counts
         for _ in range(self.cfg.retries + 1):
-            todo = [link for link in links if not done(link)]
+            todo = [link for link in links if name not in link.state.params]
+            if not todo:
+                break
             for link in todo:
                 link.param_set(name, value)
-            if self.wait(lambda: all(done(lk) for lk in links), self.cfg.ack_timeout_s):
-                return []
-        return [link.sysid for link in links if not done(link)]
+            self.wait(lambda: all(name in lk.state.params for lk in links), self.cfg.ack_timeout_s)
+        if any(name in lk.state.params and not confirmed(lk) for lk in links):
+            self.poll(0.05)  # the vehicle's STATUSTEXT with its reason comes right after the PARAM_VALUE
+        return [link.sysid for link in links if not confirmed(link)]
+
+    def param_refusal(self, sysid: int, name: str) -> str:
+        """Why vehicle ``sysid`` did not take the last :meth:`set_param` of ``name``: its own words."""
+        st = self.link(sysid).state
+        got = st.params.get(name)
+        if got is None:
+            return f"not answered after {self.cfg.retries + 1} attempts ({self.cfg.ack_timeout_s:g} s each)"
+        said = st.last_text(st.param_wall_s.get(name, -math.inf) - 1.0, prefix="Param")
+        return f"refused: it keeps {got:g}" + (f" ({said})" if said else "")
 
     def read_param(self, name: str) -> dict[int, float]:
         """PARAM_REQUEST_READ on every vehicle; the values that came back within the retries, by sysid."""
@@ -478,7 +533,9 @@ class Fleet:
         return {link.sysid: link.state.params[name] for link in self.links if name in link.state.params}
 
     def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        """Poll until ``predicate()`` holds or ``timeout_s`` passes; returns the predicate."""
+        """Poll until ``predicate()`` holds or ``timeout_s`` (finite) passes; returns the predicate."""
+        if not math.isfinite(timeout_s):
+            raise ValueError(f"wait needs a finite timeout, got {timeout_s!r}")
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             if predicate():

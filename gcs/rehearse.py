@@ -132,7 +132,9 @@ class SitlProcess:
                 self._ready.set()
 
     def __enter__(self) -> SitlProcess:
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # the fleet asks the kernel for SIGTERM when we die, even by kill -9 (PR_SET_PDEATHSIG): it
+        # never outlives us holding the ports (the name of the variable is the fleet's contract)
+        env = dict(os.environ, PYTHONUNBUFFERED="1", CLIPSWARM_PARENT_PID=str(os.getpid()))
         # its own session: a Ctrl-C in the terminal reaches only the ground station, which aborts and
         # lands the fleet before stopping it (SIGINT to the whole group would stop the fleet at once)
         self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,

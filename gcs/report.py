@@ -134,6 +134,10 @@ def build_report(show: Show, rec: FlightRecord, speedup: float = 1.0, extra: dic
         "show": show.title,
         "drones": show.drone_count,
         "landed": bool(final_ok) and all(final_ok),
+        # every vehicle flew its whole show (none left it by a failsafe, a lost link or a refusal)
+        "flown": bool(rec.completed) and all(rec.completed) and not rec.stalled,
+        "left_show": [s for k, s in enumerate(rec.sysids) if not (k < len(rec.completed) and rec.completed[k])],
+        "stalled": rec.stalled,
         "aborted": rec.aborted,
         "crashed": list(rec.crashed),
         "closest_pair": closest_pair(t, pos, role, show.safety.min_nav_altitude_m),

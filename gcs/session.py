@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.errors import GcsError, PreflightFailed
+from gcs.errors import ParamRejected, PreflightFailed
 from gcs.flight import Flight
 from gcs.flightdata import Event, FlightConfig
 from gcs.links import Fleet, LinkConfig
@@ -53,7 +53,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
              extra: dict | None = None, params: list[tuple[str, float]] | None = None) -> Outcome:
     """Connect, set ``params`` (PARAM_SET, checked), check, fly, report.
 
-    Raises PreflightFailed (report attached) when refused, GcsError when a parameter cannot be set.
+    Raises PreflightFailed (report attached) when refused, ParamRejected when a vehicle does not take a
+    parameter (it keeps its old value, or never answers).
     """
     if flight_cfg.speedup > 1.0:
         # a sped-up fleet's own timers (DISARM_DELAY, setpoint timeouts) run faster: so must our retries
@@ -64,7 +65,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
         for name, value in params or []:
             failed = fleet.set_param(name, value)
             if failed:
-                raise GcsError(f"PARAM_SET {name}={value:g} not confirmed by sysid {', '.join(map(str, failed[:10]))}")
+                more = f" (and {len(failed) - 1} more vehicle(s))" if len(failed) > 1 else ""
+                raise ParamRejected(failed[0], name, value, fleet.param_refusal(failed[0], name) + more)
         pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg,
                             fixed=tuple(name for name, _ in params or []))
         if on_preflight is not None:

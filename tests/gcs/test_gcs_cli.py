@@ -21,7 +21,7 @@ def show_file(tmp_path):  # noqa: ANN001, ANN201
 
 @pytest.mark.parametrize("argv, message", [
     (["--fleet", "udp:1.2.3.4:5"], "is not udpout:HOST:PORT"),
-    (["--fleet", "udpout:127.0.0.1:14550+2", "--signing-key", "/nonexistent/key"], "cannot read signing key"),
+    (["--fleet", "udpout:127.0.0.1:14550+2", "--signing-key", "/nonexistent/key"], "signing key /nonexistent/key: cannot read it"),
     (["--fleet", "udpout:127.0.0.1:14550+2", "--origin", "north"], "--origin must be LAT,LON"),
 ])
 def test_fly_bad_input_exits_2(show_file, capsys, argv, message) -> None:  # noqa: ANN001

@@ -11,11 +11,12 @@ import pytest
 from gcs.errors import ConfigError, SigningKeyError
 from gcs.flightdata import Event, FlightConfig, FlightRecord, Role
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin, latlon_to_ne_m, ne_to_show_xy, show_xy_to_ne
-from gcs.links import parse_fleet, read_signing_key
+from gcs.links import parse_fleet
 from gcs.options import add_options, build
 from gcs.orca import OrcaConfig, OrcaCorrector
 from gcs.plan import timeline
 from gcs.report import closest_pair, led_timing, tracking
+from gcs.signing import read_signing_key
 from shows.sampler import FleetSampler
 from tests.gcs.showkit import line_show
 
@@ -153,9 +154,11 @@ def test_parse_fleet() -> None:
 
 def test_signing_key_file(tmp_path) -> None:  # noqa: ANN001
     good = tmp_path / "k"
-    good.write_text("ab" * 16 + "\n" + "cd" * 16 + "\n")
+    good.write_text("  " + "ab" * 16 + "cd" * 16 + "\n")
     assert read_signing_key(good) == bytes.fromhex("ab" * 16 + "cd" * 16)
-    for text, msg in (("ab" * 31, "64 hex"), ("zz" * 32, "not hexadecimal")):
+    # the one contract of both sides: 64 hex characters in one piece (tests/sitl/test_sitl_signing_attacks.py)
+    for text, msg in (("ab" * 31, "got 62 characters"), ("zz" * 32, "not hexadecimal"),
+                      ("ab" * 16 + "\n" + "cd" * 16, "got 65 characters")):
         (tmp_path / "bad").write_text(text)
         with pytest.raises(SigningKeyError, match=msg):
             read_signing_key(tmp_path / "bad")

@@ -53,11 +53,11 @@ def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: A
         assert st.home_lat_lon_deg is not None and st.battery_pct == pytest.approx(100, abs=1)
         assert np.allclose(pre.frame.ned_to_enu(1, np.array(st.pos_ned_m))[:2], show.drones[1].home_m[:2], atol=0.2)
         res = fleet.run_commands([(2, mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, 5.0))])
-        err = res[2].error
+        err = res[0].error
         assert isinstance(err, CommandRejected)
         assert "vehicle sysid 2" in str(err) and "NAV_TAKEOFF" in str(err) and "FAILED" in str(err)
         res = fleet.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4)), (2, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
-        assert all(r.ok for r in res.values())
+        assert [r.sysid for r in res] == [1, 2] and all(r.ok for r in res)
         assert fleet.wait(lambda: all(lk.state.mode_name == "GUIDED" for lk in fleet.links), 5.0)
 
 
@@ -72,7 +72,7 @@ def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:  # no
         assert fleet.wait(lambda: sim.call(lambda w: w.endpoints[3].loss_rate) == 0.4, 5.0)
         for mode in (4, 5, 4, 5, 4):  # GUIDED, LOITER, ...: at least 15 datagrams reach the vehicles' side
             results = fleet.run_commands([(s, mavlink.MAV_CMD_DO_SET_MODE, (1, mode)) for s in (1, 2, 3)])
-            assert all(r.ok for r in results.values())  # P(21 straight losses at 64 %) < 1e-4 per vehicle
+            assert all(r.ok for r in results)  # P(21 straight losses at 64 %) < 1e-4 per vehicle
         assert sim.call(lambda w: sum(ep.counters.link_dropped for ep in w.endpoints.values())) > 0
 
 
@@ -80,7 +80,7 @@ def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa:
     base = free_ports(2)
     with Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
         res = fleet.run_commands([(2, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
-    err = res[2].error
+    err = res[0].error
     assert isinstance(err, CommandTimeout) and err.attempts == 3
     assert str(err) == "vehicle sysid 2: arm not acknowledged after 3 attempts (0.3 s each)"
 
@@ -206,16 +206,16 @@ def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # no
     with SitlThread(_homes(show), base, SPEEDUP, signing_key=key) as sim:
         with Fleet([("127.0.0.1", base)], config=FAST_LINKS) as rogue:
             res = rogue.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
-            assert isinstance(res[1].error, CommandTimeout)
+            assert isinstance(res[0].error, CommandTimeout)
             res = rogue.run_commands([(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
-            assert isinstance(res[1].error, CommandTimeout)
+            assert isinstance(res[0].error, CommandTimeout)
         assert sim.call(lambda w: (w.vehicles[1].armed, w.vehicles[1].mode.name)) == (False, "STABILIZE")
         with Fleet([("127.0.0.1", base)], signing_key=key, config=FAST_LINKS) as gcs:
             assert run_preflight(gcs, show).ok
             res = gcs.run_commands([(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))])
-            assert res[1].ok
+            assert res[0].ok
             res = gcs.run_commands([(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
-            assert res[1].ok
+            assert res[0].ok
         assert sim.call(lambda w: w.vehicles[1].armed) is True
         assert sim.call(lambda w: w.endpoints[1].counters.rejected_signature) > 0
 
