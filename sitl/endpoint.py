@@ -133,7 +133,11 @@ class Endpoint:
         self.store: SigningStore | None = None
         self.signing = signing_key is not None
         if signing_key is not None:
-            self._setup_signing(bytes(signing_key), signing_state_dir)
+            try:
+                self._setup_signing(bytes(signing_key), signing_state_dir)
+            except BaseException:
+                self.sock.close()
+                raise
         self.handlers = Handlers(self)
         self._senders = self._make_senders()
         self.boot_wall_s = time.time()
