@@ -127,7 +127,7 @@ def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path)
 def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN001
     show = line_show(3)
     report, final = _fly(show, free_ports(3), tmp_path)
-    assert report["landed"] is True and not report["aborted"]
+    assert report["landed"] is True and report["flown"] is True and not report["aborted"]
     assert all(not armed and phase == "ON_GROUND" for armed, phase, _ in final.values())
     cp = report["closest_pair"]
     assert 3.5 < cp["distance_m"] <= 4.1  # planned 4 m apart
@@ -155,6 +155,7 @@ def test_lost_link_is_avoided_and_lands_on_its_own(free_ports) -> None:  # noqa:
     assert (2, "link_lost") in kinds and (2, "link_regained") in kinds
     assert (2, "vehicle_failsafe") in kinds  # it landed on its own setpoint-loss failsafe
     assert report["landed"] is True and all(not a for a, _, _ in final.values())
+    assert report["flown"] is False and report["left_show"] == [2]  # so `fly` exits 1
     assert report["closest_pair"]["distance_m"] > 2.0
 
 
@@ -174,6 +175,7 @@ def test_drift_flag_and_bubble_fence(free_ports) -> None:  # noqa: ANN001
     assert (1, "bubble_fence") in kinds
     assert (3, "drift") in kinds and (3, "bubble_fence") not in kinds
     assert report["landed"] is True and all(not a for a, _, _ in final.values())
+    assert report["left_show"] == [1]
     landed_t = {e["sysid"]: e["t_s"] for e in report["events"] if e["kind"] == "landed"}
     fence_t = next(e["t_s"] for e in report["events"] if e["kind"] == "bubble_fence")
     # vehicle 1 was sent down at once (its LAND descends at LAND_SPEED, so it touches down ~12 s later);
