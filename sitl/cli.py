@@ -10,9 +10,20 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from sitl.config import Origin, SimConfig, VehicleConfig
 from sitl.errors import ConfigError
+
+
+class _Parser(argparse.ArgumentParser):
+    """Errors are one line on stderr and exit code 2 (as every clipswarm command; sitl imports no
+    other package of ours, so it has its own copy of these three lines)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print one line and exit 2."""
+        print(f"{self.prog}: {message} (see --help)", file=sys.stderr)
+        raise SystemExit(2)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -20,7 +31,7 @@ def _parser() -> argparse.ArgumentParser:
     from sitl.fleet import FleetConfig
 
     f, v, o, s = FleetConfig(), VehicleConfig(), Origin(), SimConfig()
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="clipswarm sitl",
         description="JSBSim quadcopters that speak MAVLink 2 like ArduPilot Copter. Vehicle i listens on "
         "udp HOST:(BASE_PORT + i) with system id i + 1 and answers whoever talks to it "
