@@ -93,32 +93,49 @@ def export_main(argv: Sequence[str] | None = None) -> int:
 
 
 def review_main(argv: Sequence[str] | None = None) -> int:
-    """Open (spawn a viewer) or record (--save, written whole or not at all) a show in Rerun."""
+    """Open a show in a Rerun viewer (the one installed with rerun-sdk, or one already running), serve
+    it to a browser (--web, until Ctrl-C), or record it (--save, written whole or not at all).
+    Exit 1 with one line, within the spawn timeout, when no viewer can start (no display)."""
     from .review import ReviewConfig
+    from .viewer import ViewerConfig
 
-    p = FlagParser(prog="clipswarm review", description="Show a show in Rerun: drones as coloured "
-                   "points on the show_time timeline, trails and formation images.")
+    p = FlagParser(prog="clipswarm review", description="Show a show in Rerun: a 3D view from the audience, "
+                   "drones in their light colours on the show_time timeline with trails, the formation on now, "
+                   "the timeline of formations, closest pair and speeds.")
     p.add_argument("show", type=path_arg, help="show file (JSON)")
-    p.add_argument("--save", type=path_arg, default=None, help="write an .rrd file instead of spawning a viewer")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--save", type=path_arg, default=None, help="write an .rrd file instead of opening a viewer")
+    mode.add_argument("--web", action="store_true", help="serve a browser viewer (http://127.0.0.1:WEB_PORT) until "
+                      "Ctrl-C instead of opening the native viewer")
     add_options(p, ReviewConfig, title="recording")
+    add_options(p, ViewerConfig, title="viewer")
     args = p.parse_args(argv)
-    from .io import AtomicOutputs, read_show
-    from .review import ShowRecorder
+    from .io import read_show
 
     try:
         config = build(ReviewConfig, args)
+        viewer_cfg = build(ViewerConfig, args)
         show = read_show(args.show)
         config.check_frames(show)
     except SettingError as exc:
         return _fail("clipswarm review", _setting(exc), 2)
     except ShowError as exc:
         return _fail("clipswarm review", exc, 2)
+    if args.save:
+        return _review_save(show, config, args.save)
+    return _review_live(show, config, viewer_cfg, web=args.web)
+
+
+def _review_save(show, config, path) -> int:
+    from .io import AtomicOutputs
+    from .review import ShowRecorder
+
     try:
         with AtomicOutputs() as out:
-            target = out.reserve(args.save) if args.save else None
+            target = out.reserve(path)
             try:
-                rec = ShowRecorder.to_file(str(target), strict=True) if target else ShowRecorder.spawn()
-            except Exception as exc:  # noqa: BLE001 - no viewer / unwritable file: one line, exit 1
+                rec = ShowRecorder.to_file(str(target), strict=True)
+            except Exception as exc:  # noqa: BLE001 - unwritable file: one line, exit 1
                 raise OutputError(f"cannot start Rerun: {exc}") from None
             try:
                 rec.log_show(show, dt_s=config.dt_s, trail_s=config.trail_s)
@@ -127,6 +144,40 @@ def review_main(argv: Sequence[str] | None = None) -> int:
                 raise OutputError(f"recording failed, nothing written: {str(exc)[:200]}") from None
     except OutputError as exc:
         return _fail("clipswarm review", exc, 2 if isinstance(exc, OutputPathError) else 1)
-    if args.save:
-        print(f"wrote {args.save}")
+    print(f"wrote {path}")
     return 0
+
+
+def _review_live(show, config, viewer_cfg, web: bool) -> int:
+    """Stream the show to a native viewer, or serve it to a browser until Ctrl-C; deadlines on both."""
+    import time
+
+    from .review import ShowRecorder
+    from .viewer import ViewerError, no_display_reason, serve_web, start_viewer
+
+    try:
+        if web:
+            rec = ShowRecorder.unconnected(strict=True)
+            url = serve_web(rec.stream, viewer_cfg, open_browser=no_display_reason() is None)
+        else:
+            viewer = start_viewer(viewer_cfg)
+            rec = ShowRecorder.to_viewer(viewer.url, strict=True)
+        rec.log_show(show, dt_s=config.dt_s, trail_s=config.trail_s)
+        rec.close(viewer_cfg.flush_timeout_s)
+        if not web:
+            why = viewer.died()
+            if why:
+                raise ViewerError(why)
+            rec.finish(viewer_cfg.flush_timeout_s)
+            print(f"sent {show.title or 'the show'} to the Rerun viewer at {viewer.url}")
+            return 0
+    except ViewerError as exc:
+        return _fail("clipswarm review", exc, 1)
+    except Exception as exc:  # noqa: BLE001 - strict recorder: flush timeout, lost viewer
+        return _fail("clipswarm review", f"the recording did not reach the viewer: {str(exc)[:200]}", 1)
+    print(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return 0

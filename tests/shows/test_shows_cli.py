@@ -73,6 +73,6 @@ def test_review_records_drones_on_show_time(tmp_path: Path) -> None:
     rec.stream.disconnect()
     chunks = rr.chunk.RrdReader(str(rrd)).stream().to_chunks()
     paths = {c.entity_path for c in chunks}
-    assert {"/show/drones", "/show/trails", "/show/grid", "/show/formations/heart"} <= paths
+    assert {"/show/drones", "/show/trails", "/show/homes", "/formation/image"} <= paths
     rows = sum(c.num_rows for c in chunks if c.entity_path == "/show/drones")
     assert rows == 31  # one frame per second over 30 s, inclusive
