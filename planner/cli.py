@@ -46,10 +46,73 @@ def shape_main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
+def search_entity(word: str) -> str:
+    """Entity path of a word's search in Rerun: ``plan/<word>`` (spaces and slashes as underscores)."""
+    return "plan/" + word.replace(" ", "_").replace("/", "_")
+
+
+def search_views(word: str):
+    """Rerun layout of one word's search: the best image per iteration with its robots over it in pixel
+    coordinates, beside the best and mean score in one plot (both on the ``iteration`` timeline)."""
+    import rerun.blueprint as rrb
+
+    base = search_entity(word)
+    return rrb.Horizontal(
+        rrb.Spatial2DView(name=f"{word}: best formation per iteration (final drones at the last)", origin=f"{base}/search"),
+        rrb.TimeSeriesView(name=f"{word}: best and mean score", origin=f"{base}/score"),
+        column_shares=[3, 2], name=f"search: {word}",
+    )
+
+
+def search_blueprint(word: str):
+    """The whole layout of a ``shape --rerun`` recording."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(search_views(word), rrb.TimePanel(timeline="iteration", state="collapsed"),
+                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def _log_score_style(recorder, word: str) -> None:
+    recorder.call(lambda rr, rec: rec.log(f"{search_entity(word)}/score", rr.SeriesLines(
+        names=["best", "mean"], colors=[(255, 200, 0), (120, 160, 255)], widths=[2.5, 1.5]), static=True))
+
+
+def log_final_drones(recorder, word: str, points, rgb, image_size: int, iteration: int) -> None:
+    """The final drones (post-processed, (M, 2) unit square) over their filled contour, in pixels."""
+    from planner.render import Canvas, render_polygon
+
+    base = search_entity(word)
+    px = Canvas(image_size).to_pixels(points)
+    img = render_polygon(points, tuple(rgb), image_size)
+    recorder.log_at(f"{base}/search/image", "iteration", iteration, lambda rr: rr.Image(img))
+    recorder.log_at(f"{base}/search/drones", "iteration", iteration, lambda rr: rr.Points2D(
+        px, colors=[(0, 0, 0)], radii=max(0.6, image_size / 70)))
+
+
+def log_cached_search(recorder, result, image_size: int = 128) -> None:
+    """A cached word (no search ran): its score history and final drones, so its tab is not empty."""
+    if recorder is None:
+        return
+    _log_score_style(recorder, result.word)
+    for h in result.history:
+        recorder.log_at(f"{search_entity(result.word)}/score", "iteration", int(h["iteration"]),
+                        lambda rr, h=h: rr.Scalars([float(h["best"]), float(h["mean"])]))
+    last = int(result.history[-1]["iteration"]) if result.history else 0
+    log_final_drones(recorder, result.word, result.points, result.colour_rgb, image_size, last)
+
+
 def search_progress(word: str, rgb: tuple[int, int, int], image_size: int, bar, recorder=None):
     """Per-iteration callback of a word's search: advance the progress ``bar`` and, given a
-    :class:`shows.review.ShowRecorder`, log the best image and the best/mean scores to Rerun."""
-    from planner.render import render_formation
+    :class:`shows.review.ShowRecorder`, log the best image with its robots over it (pixel coordinates)
+    and the best and mean scores (one plot) to Rerun, on the ``iteration`` timeline."""
+    import numpy as np
+
+    from planner.render import Canvas, render_formation
+
+    base = search_entity(word)
+    canvas = Canvas(image_size)
+    if recorder is not None:
+        _log_score_style(recorder, word)
 
     def progress(record) -> None:
         bar.update(1)
@@ -57,9 +120,12 @@ def search_progress(word: str, rgb: tuple[int, int, int], image_size: int, bar, 
         if recorder is None:
             return
         img = render_formation(record.best_points, record.best_alpha, rgb, image_size, one_polygon=True)
-        recorder.log_at(f"plan/{word}/iteration", "iteration", record.iteration, lambda rr: rr.Image(img))
-        recorder.log_at(f"plan/{word}/score/best", "iteration", record.iteration, lambda rr: rr.Scalars(record.best))
-        recorder.log_at(f"plan/{word}/score/mean", "iteration", record.iteration, lambda rr: rr.Scalars(record.mean))
+        px = canvas.to_pixels(np.asarray(record.best_points))
+        it = record.iteration
+        recorder.log_at(f"{base}/search/image", "iteration", it, lambda rr: rr.Image(img))
+        recorder.log_at(f"{base}/search/drones", "iteration", it, lambda rr: rr.Points2D(
+            px, colors=[(60, 60, 60)], radii=max(0.5, image_size / 100)))
+        recorder.log_at(f"{base}/score", "iteration", it, lambda rr: rr.Scalars([record.best, record.mean]))
 
     return progress
 
@@ -89,10 +155,10 @@ def _run_shape(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     if recorder is not None:
-        pts = result.points * [1, -1]
-        recorder.log_at(f"plan/{word}/drones", "iteration", cfg.iterations,
-                        lambda rr: rr.Points2D(pts, colors=[result.colour_rgb], radii=0.012))
-        recorder.close()
+        last = int(result.history[-1]["iteration"]) + 1 if result.history else cfg.iterations
+        log_final_drones(recorder, word, result.points, result.colour_rgb, scorer.image_size, last)
+        recorder.send_blueprint(search_blueprint(word))
+        recorder.finish()
     stem = word.replace(" ", "_").replace("/", "_")
     atomic_write_json(args.out / f"{stem}.json", result.to_json())
     atomic_write_bytes(args.out / f"{stem}.png", shape_row_png(result, outcome))

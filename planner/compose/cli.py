@@ -63,7 +63,7 @@ def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
 def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
     from tqdm import tqdm
 
-    from planner.cli import search_progress
+    from planner.cli import log_cached_search, search_progress
     from planner.colours import COLOURS
     from planner.fileio import atomic_write_json
     from planner.scorers import create_scorer
@@ -82,6 +82,7 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
         path = cache / f"{word.replace(' ', '_')}-{cache_key(word, args.scorer, args.seed, cfg.to_dict())}.json"
         if path.exists():
             results.append(ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8"))))
+            log_cached_search(recorder, results[-1])
             print(f"{word}: cached ({path})", file=sys.stderr)
             continue
         if scorer is None:
@@ -177,8 +178,10 @@ def _run_plan(args: argparse.Namespace, words: list[str], compose_cfg: ComposeCo
                                    title=args.title or ", ".join(words), meta=meta)
             out.write(args.out, show_text(outcome.show).encode("utf-8"))
             out.write(png, storyboard_png(outcome.show))
-            if recorder is not None:
-                recorder.log_show(outcome.show)
+            if recorder is not None:  # the show's layout, one more tab per word's search
+                from planner.cli import search_views
+
+                recorder.log_show(outcome.show, extra_views=[search_views(r.word) for r in results])
         finally:
             if recorder is not None:
                 recorder.finish()

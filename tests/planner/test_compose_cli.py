@@ -36,13 +36,23 @@ def test_plan_writes_a_checked_show_and_reuses_cached_shapes(tiny_scorer_spec: s
 
 
 def test_plan_rerun_records_search_and_show(tiny_scorer_spec: str, tmp_path: Path) -> None:
-    import rerun as rr
+    from tests.rrdread import read_rrd
 
-    rrd = tmp_path / "plan.rrd"
-    assert main(["plan", "heart", "--drones", "8", "--scorer", tiny_scorer_spec, "--out", str(tmp_path / "s.json"),
-                 "--cache", str(tmp_path / "c"), "--rerun", str(rrd), *BUDGET]) == 0
-    paths = {c.entity_path for c in rr.chunk.RrdReader(str(rrd)).stream().to_chunks()}
-    assert {"/plan/heart/iteration", "/show/drones", "/show/formations/heart"} <= paths
+    common = ["--drones", "8", "--scorer", tiny_scorer_spec, "--cache", str(tmp_path / "c"), *BUDGET]
+    assert main(["plan", "heart", "--out", str(tmp_path / "s.json"), "--rerun", str(tmp_path / "p.rrd"), *common]) == 0
+    r = read_rrd(tmp_path / "p.rrd")
+    assert {("3D", "show"), ("2D", "formation"), ("2D", "plan/heart/search"), ("TimeSeries", "plan/heart/score")} \
+        <= {(v["class"], v["origin"]) for v in r.views}
+    assert r.time_panel_timeline == "show_time"
+    # the searches stay on their iteration timeline; nothing of them stamps the show's rows
+    assert r.timelines("/plan/heart/search/image") == {"iteration"}
+    for e in ("/show/drones", "/show/trails", "/formation/image", "/timeline/formations", "/safety/separation/closest_pair_m"):
+        assert r.timelines(e) == {"show_time"}, e
+    # a second plan from the cache still shows the word's search tab: history and final drones
+    assert main(["plan", "heart", "--out", str(tmp_path / "s2.json"), "--rerun", str(tmp_path / "p2.rrd"), *common]) == 0
+    r2 = read_rrd(tmp_path / "p2.rrd")
+    assert [t for t, _ in r2.rows("/plan/heart/score", "Scalars:scalars", "iteration")] == [1, 2]
+    assert r2.rows("/plan/heart/search/drones", "Points2D:positions", "iteration")
 
 
 def test_plan_bad_input_exits_2(tiny_scorer_spec: str, tmp_path: Path, capsys) -> None:

@@ -63,15 +63,31 @@ def test_failure_keeps_earlier_outputs(tiny_scorer_spec: str, tmp_path: Path) ->
 
 
 def test_rerun_recording_holds_each_iteration(tiny_scorer_spec: str, tmp_path: Path) -> None:
-    import rerun as rr
+    import json
+
+    from planner.render import Canvas
+    from tests.rrdread import read_rrd
 
     rrd = tmp_path / "rec" / "cat.rrd"
     assert main(["shape", "cat", "--scorer", tiny_scorer_spec, "--out", str(tmp_path), "--rerun", str(rrd), *BUDGET]) == 0
-    chunks = rr.chunk.RrdReader(str(rrd)).stream().to_chunks()
-    paths = {c.entity_path for c in chunks}
-    assert {"/plan/cat/iteration", "/plan/cat/score/best", "/plan/cat/drones"} <= paths
-    rows = sum(c.num_rows for c in chunks if c.entity_path == "/plan/cat/iteration")
-    assert rows == 4
+    r = read_rrd(rrd)
+    assert {(v["class"], v["origin"]) for v in r.views} == {("2D", "plan/cat/search"), ("TimeSeries", "plan/cat/score")}
+    assert r.time_panel_timeline == "iteration"
+    result = json.loads((tmp_path / "cat.json").read_text(encoding="utf-8"))
+    # best and mean in one series, per iteration, as the result's history holds them
+    scores = r.rows("/plan/cat/score", "Scalars:scalars", "iteration")
+    assert [(t, v) for t, v in scores] == [(h["iteration"], [h["best"], h["mean"]]) for h in result["history"]]
+    assert r.static_value("/plan/cat/score", "SeriesLines:names") == ["best", "mean"]
+    images = r.rows("/plan/cat/search/image", "Image:format", "iteration")
+    assert [t for t, _ in images] == [1, 2, 3, 4, 5]  # each iteration's best, then the final drones' contour
+    size = images[-1][1][0]["width"]
+    drones = r.rows("/plan/cat/search/drones", "Points2D:positions", "iteration")
+    assert [t for t, _ in drones] == [1, 2, 3, 4, 5]
+    for _, pts in drones:  # pixel coordinates over the image, not the unit square
+        xy = np.asarray(pts)
+        assert xy.min() >= 0 and xy.max() <= size and np.ptp(xy[:, 0]) > size / 4
+    want = Canvas(size).to_pixels(np.asarray(result["points"]))
+    assert np.allclose(np.asarray(drones[-1][1]), want, atol=1e-3)
 
 
 def test_top_level_help_lists_shape(capsys) -> None:
