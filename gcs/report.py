@@ -216,31 +216,171 @@ def write_png(show: Show, rec: FlightRecord, report: dict, path: str | Path) -> 
     tmp.replace(path)
 
 
-def write_rerun(show: Show, rec: FlightRecord, path: str | Path) -> bool:
-    """Planned and flown trajectories on one ``show_time`` timeline; False (warned once) on failure."""
-    try:
-        import rerun as rr
+#: Events drawn as warnings in the flight's event log (the rest are informational).
+WARN_EVENTS = ("failsafe", "drift", "link_lost", "abort", "command_failed", "fleet_silent", "crash", "land")
 
-        t, pos, plan, role, _ = _arrays(rec)
-        rr.init("clipswarm_flight", spawn=False)
-        rr.save(str(path))
-        cols = show.sample_colours(t).astype(np.uint8) if len(t) else None
-        stride = max(1, int(round(len(t) / max(1.0, (t[-1] - t[0]) * 10)))) if len(t) > 1 else 1
-        for k in range(0, len(t), stride):
-            rr.set_time("show_time", duration=float(t[k]))
-            ok = np.isfinite(pos[k, :, 0])
-            rr.log("flight/planned", rr.Points3D(plan[k], colors=[128, 128, 128], radii=0.25))
-            rr.log("flight/flown", rr.Points3D(pos[k, ok], colors=cols[ok, k], radii=0.35))
-        for ev in rec.events:
-            rr.set_time("show_time", duration=float(ev.t_s))
-            rr.log("flight/events", rr.TextLog(f"sysid {ev.sysid}: {ev.kind}: {ev.text}"))
-        full_t = np.linspace(0.0, show.duration_s, 400)
-        fp, _, _ = show.sample_positions(full_t)
-        rr.log("flight/planned_paths", rr.LineStrips3D(list(fp), colors=[128, 128, 128]), static=True)
-        flown = [pos[np.isfinite(pos[:, i, 0]), i] for i in range(pos.shape[1])]
-        rr.log("flight/flown_paths", rr.LineStrips3D(flown, colors=[255, 160, 0]), static=True)
-        rr.disconnect()
+
+def commanded_colours(rec: FlightRecord, t: np.ndarray) -> np.ndarray:
+    """(T, N, 3) uint8: per tick time the colour of the last LED_CONTROL sent to each vehicle at or
+    before it (black before the first), from ``rec.led_sent`` -- what the vehicles were told to show."""
+    n = len(rec.sysids)
+    out = np.zeros((len(t), n, 3), dtype=np.uint8)
+    by_vehicle: dict[int, list[tuple[float, int, int, int]]] = {}
+    for ts, i, r, g, b in rec.led_sent:
+        by_vehicle.setdefault(int(i), []).append((float(ts), r, g, b))
+    for i, sent in by_vehicle.items():
+        sent.sort(key=lambda x: x[0])
+        times = np.array([x[0] for x in sent])
+        rgb = np.array([x[1:] for x in sent], dtype=np.uint8)
+        k = np.searchsorted(times, t, side="right") - 1
+        out[k >= 0, i] = rgb[k[k >= 0]]
+    return out
+
+
+def closest_pair_flown(t: np.ndarray, pos: np.ndarray, role: np.ndarray, min_nav_alt_m: float) -> np.ndarray:
+    """(T,) closest pair of airborne vehicles per tick as :func:`closest_pair` counts it; NaN if < 2 fly."""
+    from shows.review import closest_pair_series
+
+    flying = np.isin(role, [int(r) for r in (Role.TAKEOFF, Role.SHOW, Role.LAND, Role.FAILSAFE, Role.ABORT)])
+    out = np.full(len(t), np.nan)
+    for k in range(len(t)):
+        ok = flying[k] & np.isfinite(pos[k, :, 0]) & (pos[k, :, 2] > 0.3)
+        if ok.sum() >= 2:
+            out[k] = closest_pair_series(pos[k, ok][:, None, :], min_nav_alt_m)[0]
+    return out
+
+
+def flight_blueprint(show: Show, pos: np.ndarray) -> object:
+    """The flight layout (the same for every flight mode): planned vs flown in 3D from the audience,
+    tracking error per vehicle, closest pair with event markers, and the event log."""
+    import rerun.blueprint as rrb
+
+    from shows.rerunkit import audience_eye
+
+    planned = show.sample_positions(np.linspace(0.0, show.duration_s, 60))[0]
+    eye, target = audience_eye(np.concatenate([planned.reshape(-1, 3), pos.reshape(-1, 3)]),
+                               show.meta.get("audience_position_m"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="flown (LED colours commanded) vs planned (white)", origin="flight",
+                              contents=["+ $origin/**", "- $origin/tracking/**", "- $origin/separation/**",
+                                        "- $origin/events"],
+                              eye_controls=rrb.EyeControls3D(position=eye, look_target=target, eye_up=[0, 0, 1]),
+                              line_grid=rrb.LineGrid3D(visible=False)),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="tracking error per vehicle (m), while flown by setpoints",
+                                   origin="flight/tracking", plot_legend=rrb.PlotLegend(visible=False)),
+                rrb.TimeSeriesView(name="closest pair flown (m); diamonds: events", origin="flight/separation"),
+                rrb.TextLogView(name="events", origin="flight/events"),
+                row_shares=[2, 2, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="show_time", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def write_rerun(show: Show, rec: FlightRecord, path: str | Path, strict: bool = False) -> bool:
+    """The flight in Rerun on the ``show_time`` timeline (layout: :func:`flight_blueprint`).
+
+    Entities: ``flight/flown`` (vehicles as flown, coloured by the LED_CONTROL last sent to each, unlit
+    grey, system-id labels), ``flight/planned`` (where the show had them), ``flight/trails``, static
+    ``flight/planned_paths``, ground, homes and audience; ``flight/tracking/<sysid>`` (error to the
+    plan while flown by setpoints) with the drift flag; ``flight/separation`` (closest pair flown,
+    the show's minimum distance, ``events`` as markers); ``flight/events`` (text log) and
+    ``flight/event_markers`` (where each event happened, for 3 s). False (warned once) on failure;
+    ``strict`` raises instead (tests).
+    """
+    try:
+        _write_rerun(show, rec, path)
         return True
     except Exception as exc:  # noqa: BLE001 - logging must never take a flight down
+        if strict:
+            raise
         warnings.warn(f"Rerun recording {path} failed: {exc}", RuntimeWarning, stacklevel=2)
         return False
+
+
+def _write_rerun(show: Show, rec: FlightRecord, path: str | Path) -> None:
+    import rerun as rr
+
+    from shows.rerunkit import display_colours, log_scene
+
+    t, pos, plan, role, lost = _arrays(rec)
+    stream = rr.RecordingStream("clipswarm-flight")
+    stream.save(str(path))
+    stream.send_blueprint(flight_blueprint(show, pos))
+    audience = show.meta.get("audience_position_m")
+    log_scene(rr, stream, "flight", np.array([d.home_m for d in show.drones]),
+              audience if isinstance(audience, list) and len(audience) == 3 else None)
+    full_t = np.linspace(0.0, show.duration_s, 400)
+    fp, _, _ = show.sample_positions(full_t)
+    stream.log("flight/planned_paths", rr.LineStrips3D(list(fp), colors=[(90, 90, 100)], radii=0.03), static=True)
+    labels = [str(s) for s in rec.sysids]
+    leds = commanded_colours(rec, t)
+    stride = max(1, int(round(len(t) / max(1.0, (t[-1] - t[0]) * 10)))) if len(t) > 1 else 1
+    frames = list(range(0, len(t), stride))
+    for j, k in enumerate(frames):
+        stream.set_time("show_time", duration=float(t[k]))
+        ok = np.isfinite(pos[k, :, 0])
+        colours = display_colours(leds[k])
+        stream.log("flight/planned", rr.Points3D(plan[k], colors=[(235, 235, 235)], radii=0.18))
+        stream.log("flight/flown", rr.Points3D(pos[k, ok], colors=colours[ok], radii=0.5,
+                                               labels=[s for s, o in zip(labels, ok, strict=True) if o],
+                                               show_labels=len(labels) <= 60))
+        trail = pos[frames[max(0, j - 30)] : k + 1 : stride]
+        if len(trail) >= 2:
+            strips = [trail[np.isfinite(trail[:, i, 0]), i] for i in range(pos.shape[1])]
+            stream.log("flight/trails", rr.LineStrips3D(strips, colors=colours, radii=0.05))
+    stream.reset_time()
+    _log_series(rr, stream, show, rec, t, pos, plan, role, lost)
+    _log_events(rr, stream, rec, t, pos)
+    stream.flush(timeout_sec=60.0)
+    stream.disconnect()
+
+
+def _log_series(rr, stream, show: Show, rec: FlightRecord, t, pos, plan, role, lost) -> None:
+    """Tracking error per vehicle (while flown by setpoints) and the closest pair flown, with limits."""
+    def column(entity: str, values: np.ndarray, name: str, colour=None) -> None:
+        style = rr.SeriesLines(names=[name], colors=[colour]) if colour else rr.SeriesLines(names=[name])
+        stream.log(entity, style, static=True)
+        ok = np.isfinite(values)
+        if ok.any():
+            stream.send_columns(entity, indexes=[rr.TimeColumn("show_time", duration=t[ok])],
+                                columns=rr.Scalars.columns(scalars=values[ok]))
+
+    err = np.linalg.norm(pos - plan, axis=2) if len(t) else np.zeros((0, len(rec.sysids)))
+    for i, sysid in enumerate(rec.sysids):
+        shown = (role[:, i] == Role.SHOW) & ~lost[:, i]
+        column(f"flight/tracking/{sysid}", np.where(shown, err[:, i], np.nan), f"sysid {sysid}")
+    if len(t):
+        column("flight/tracking/drift_flag_m", np.full(len(t), 3.0), "drift flag 3 m", (255, 150, 0))
+        column("flight/separation/closest_pair_m", closest_pair_flown(t, pos, role, show.safety.min_nav_altitude_m),
+               "closest pair flown", (255, 200, 0))
+        column("flight/separation/min_distance_m", np.full(len(t), show.safety.min_distance_m),
+               "show minimum distance", (255, 60, 60))
+
+
+def _log_events(rr, stream, rec: FlightRecord, t, pos) -> None:
+    """Every event as a log line, a diamond on the separation plot and, for 3 s, a marker where it happened."""
+    if not rec.events:
+        return
+    stream.log("flight/separation/events", rr.SeriesPoints(names=["events"], colors=[(200, 120, 255)],
+                                                           markers=["diamond"], marker_sizes=[6]), static=True)
+    sysids = list(rec.sysids)
+    for ev in sorted(rec.events, key=lambda e: e.t_s):
+        stream.set_time("show_time", duration=float(ev.t_s))
+        warn = any(w in ev.kind for w in WARN_EVENTS)
+        stream.log("flight/events", rr.TextLog(f"sysid {ev.sysid}: {ev.kind}: {ev.text}",
+                                               level="WARN" if warn else "INFO"))
+        stream.log("flight/separation/events", rr.Scalars(0.0))
+        if ev.sysid in sysids and len(t):
+            k = int(np.clip(np.searchsorted(t, ev.t_s), 0, len(t) - 1))
+            p = pos[k, sysids.index(ev.sysid)]
+            if np.isfinite(p).all():
+                stream.log("flight/event_markers", rr.Points3D([p], colors=[(200, 120, 255)], radii=1.2,
+                                                               labels=[f"{ev.sysid}: {ev.kind}"], show_labels=True))
+                stream.set_time("show_time", duration=float(ev.t_s) + 3.0)
+                stream.log("flight/event_markers", rr.Clear(recursive=False))
+    stream.reset_time()
