@@ -98,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--min-gap", type=float, default=SearchConfig.min_gap, help="legibility guard (0: the paper's plain similarity)")
     ap.add_argument("--library", type=int, default=SearchConfig.library, help="1: the shape library joins F^0 (0: the paper's 5 shapes only)")
+    ap.add_argument("--trust-iou", type=float, default=SearchConfig.trust_iou, help="trust region around the anchor outline (0: free search)")
     ap.add_argument("--montage", type=Path, default=None, help="write a montage PNG of the final formations")
     ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON")
     args = ap.parse_args(argv)
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         words = args.word_list.split(",") if args.word_list else PAPER_WORDS[: args.words]
     cfg = SearchConfig(drones=args.drones, population=args.population, iterations=args.iterations, n_best=min(args.n_best, args.population),
-                       min_gap=args.min_gap, library=args.library)
+                       min_gap=args.min_gap, library=args.library, trust_iou=args.trust_iou)
     t0 = time.perf_counter()
     scorer = create_scorer(args.scorer)
     load_s = time.perf_counter() - t0

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 #: subcommand -> (module, function, one-line help). Owned by the packages named in the module path.
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "shape": ("planner.cli", "shape_main", "search the CLIP-scored formation of one word"),
+    "words": ("planner.vocabulary", "words_main", "list the words the embedded scorer knows (--json too)"),
     "sitl": ("sitl.cli", "main", "run a JSBSim MAVLink fleet that behaves like ArduPilot Copter"),
     "fly": ("gcs.cli", "fly_main", "fly a show over MAVLink: pre-flight, ORCA-corrected setpoints, LEDs, failsafes, report"),
     "rehearse": ("gcs.cli", "rehearse_main", "rehearse a show against a SITL fleet started with its homes, with faults; report"),

@@ -7,6 +7,10 @@ shape concave. α is in units of 1 / (side of the unit square the formation live
 ``alpha_limit(points)`` is the paper's α_f: the largest α whose shape is still one simple polygon
 (one boundary loop, no holes) with every robot on or inside it. Beyond it the shape splits,
 grows holes or loses robots.
+
+α = :data:`ORDERED` marks a formation drawn as the polygon through its robots *in order* (the
+outline they already stand on, e.g. a shape-library outline being refined): its contour is that
+polygon when it is simple, and nothing when it crosses itself.
 """
 
 from __future__ import annotations
@@ -15,6 +19,39 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import Delaunay, QhullError
+
+#: The α of an ordered formation: drawn as the polygon through its robots in order (see the module docstring).
+ORDERED = -1.0
+
+
+def is_simple_ring(ring: np.ndarray) -> bool:
+    """Whether the closed polygon (K, 2) through ``ring`` in order has an area and never crosses or
+    touches itself (no two non-adjacent edges meet)."""
+    ring = np.asarray(ring, dtype=np.float64)
+    k = len(ring)
+    if k < 3 or abs(signed_area(ring)) < 1e-9:
+        return False
+    a, b = ring, np.roll(ring, -1, axis=0)
+    d = b - a
+
+    def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    # orientation of each edge's end points against every other edge: (K, K)
+    o1 = cross(d[:, None], a[None] - a[:, None])
+    o2 = cross(d[:, None], b[None] - a[:, None])
+    straddle = (o1 * o2 <= 0) & (o1.T * o2.T <= 0)
+    i, j = np.triu_indices(k, 2)
+    far = (j - i) != k - 1  # first and last edge share a vertex
+    return not bool(straddle[i[far], j[far]].any())
+
+
+def ordered_ring(points: np.ndarray) -> np.ndarray | None:
+    """The contour of an :data:`ORDERED` formation: its robots in order, counter-clockwise, or
+    ``None`` when that polygon crosses itself or spans no area."""
+    if not is_simple_ring(points):
+        return None
+    return np.asarray(points, dtype=np.float64) if signed_area(points) > 0 else np.asarray(points, dtype=np.float64)[::-1]
 
 
 @dataclass(frozen=True)
@@ -169,7 +206,11 @@ def _alpha_limit(tri: Triangulation) -> float:
 
 
 def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Outer rings and hole rings (each (K, 2) float64) of the α-shape of ``points`` at ``alpha``."""
+    """Outer rings and hole rings (each (K, 2) float64) of the α-shape of ``points`` at ``alpha``
+    (at α = :data:`ORDERED`, the ordered polygon alone, when it is simple)."""
+    if alpha < 0:
+        ring = ordered_ring(points)
+        return ([ring] if ring is not None else []), []
     tri = triangulate(points)
     if tri is None:
         return [], []
@@ -198,14 +239,18 @@ def contour_ring(points: np.ndarray, alpha: float) -> np.ndarray | None:
 
     When ``alpha`` splits the shape, opens holes or loses robots (past α_f), the shape at α_f is
     used, so the contour is always one simple polygon holding every robot. ``None`` when the
-    points span no area.
+    points span no area. At α = :data:`ORDERED`: :func:`ordered_ring`.
     """
+    if alpha < 0:
+        return ordered_ring(points)
     tri = triangulate(points)
     return None if tri is None else tri.points[_contour_loop(tri, alpha)[0]]
 
 
 def effective_alpha(points: np.ndarray, alpha: float) -> float:
     """The α that :func:`contour_ring` uses for ``points`` at ``alpha`` (``alpha`` itself, or α_f)."""
+    if alpha < 0:
+        return ORDERED
     tri = triangulate(points)
     return 0.0 if tri is None else _contour_loop(tri, alpha)[1]
 

@@ -137,11 +137,21 @@ def _run_shape(args: argparse.Namespace) -> int:
     from planner.figures import shape_row_png
     from planner.fileio import atomic_write_bytes, atomic_write_json
     from planner.scorers import create_scorer
-    from planner.shape import normalise_word, pick_colour, search_config_from_args, search_shape_outcome
+    from planner.shape import (
+        normalise_word,
+        pick_colour,
+        search_config_from_args,
+        search_shape_outcome,
+        word_stem,
+    )
+    from planner.vocabulary import oov_warning
     from shows.review import ShowRecorder
 
     word = normalise_word(args.word)
     cfg = search_config_from_args(args)
+    warning = oov_warning(word, args.scorer)
+    if warning:
+        print(f"clipswarm shape: {warning}", file=sys.stderr)
     scorer = create_scorer(args.scorer)
     recorder = None
     if args.rerun:
@@ -159,7 +169,7 @@ def _run_shape(args: argparse.Namespace) -> int:
         log_final_drones(recorder, word, result.points, result.colour_rgb, scorer.image_size, last)
         recorder.send_blueprint(search_blueprint(word))
         recorder.finish()
-    stem = word.replace(" ", "_").replace("/", "_")
+    stem = word_stem(word)
     atomic_write_json(args.out / f"{stem}.json", result.to_json())
     atomic_write_bytes(args.out / f"{stem}.png", shape_row_png(result, outcome))
     print(f"{word}: {result.prompt!r}  score {result.score:.4f}  -> {args.out / (stem + '.json')}")

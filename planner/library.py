@@ -44,19 +44,33 @@ def load_library(path: Path = LIBRARY_PATH) -> tuple[np.ndarray, tuple[str, ...]
 
 
 @lru_cache(maxsize=8)
-def _formations(path: str, mtime_ns: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    from planner.alpha import alpha_limit
+def _formations(path: str, mtime_ns: int, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
+    from planner.alpha import ORDERED, alpha_limit
 
     outlines, _ = _load(path, mtime_ns)
     pts = np.stack([resample_closed(o, m, start=0) for o in outlines])
-    return pts, np.array([alpha_limit(p) for p in pts])
+    alphas = np.full(len(pts), ORDERED) if ordered else np.array([alpha_limit(p) for p in pts])
+    pts.setflags(write=False)
+    alphas.setflags(write=False)
+    return pts, alphas
 
 
-def library_formations(m: int, path: Path = LIBRARY_PATH) -> tuple[np.ndarray, np.ndarray]:
-    """Every outline as a formation of ``m`` robots evenly on it, with the α that draws it (its α_f):
-    points (K, m, 2) and alphas (K,). Read-only views of a cache: copy before changing."""
+def library_formations(m: int, path: Path = LIBRARY_PATH, ordered: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Every outline as a formation of ``m`` robots evenly on it, with the α that draws it: points
+    (K, m, 2) and alphas (K,). ``ordered``: drawn as the outline itself (α = ``planner.alpha.ORDERED``,
+    the robots in order); otherwise as its α-shape at α_f. Read-only views of a cache: copy before changing."""
     load_library(path)  # one clear error for a missing file
-    return _formations(str(path), path.stat().st_mtime_ns, m)
+    return _formations(str(path), path.stat().st_mtime_ns, m, ordered)
+
+
+def word_formations(word: str, m: int, path: Path = LIBRARY_PATH) -> tuple[np.ndarray, np.ndarray]:
+    """The library outlines of ``word`` (most recognisable first) as ordered formations of ``m``
+    robots (drawn as the outline itself): points (K, m, 2) and alphas (K,), K = 0 when the library
+    has no outline of the word."""
+    points, alphas = library_formations(m, path, ordered=True)
+    _, words = load_library(path)
+    idx = [i for i, w in enumerate(words) if w == word]
+    return points[idx].copy(), alphas[idx].copy()
 
 
 def library_digest(path: Path = LIBRARY_PATH) -> str:

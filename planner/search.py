@@ -52,6 +52,15 @@ class SearchConfig:
             "for CLIP to pick from; 0: the paper's 5 predefined shapes only"
         },
     )
+    trust_iou: float = field(
+        default=0.85,
+        metadata={
+            "help": "trust region (with --library 1): the search refines one anchor outline (the word's own "
+            "first library outline, or the library outline CLIP scores best for a word the library lacks); a "
+            "formation whose filled shape overlaps the anchor's by less than this IoU loses twice the shortfall "
+            "(0 = no anchor, the free search of the paper)"
+        },
+    )
 
     def validate(self) -> None:
         """Raise ``InvalidInput`` naming the first setting that cannot work."""
@@ -63,6 +72,8 @@ class SearchConfig:
             raise InvalidInput(f"--n-best must be in 1..population ({self.population}), got {self.n_best}")
         if self.library not in (0, 1):
             raise InvalidInput(f"--library must be 0 or 1, got {self.library}")
+        if not 0.0 <= self.trust_iou <= 1.0:
+            raise InvalidInput(f"--trust-iou must be in 0..1, got {self.trust_iou}")
         for f in fields(self):
             if isinstance(getattr(self, f.name), (int, float)) and getattr(self, f.name) < 0:
                 raise InvalidInput(f"--{f.name.replace('_', '-')} must not be negative")
@@ -129,8 +140,9 @@ def predefined_formations(rng: np.random.Generator, m: int, variants: int, noise
 def initial_pool(rng: np.random.Generator, cfg: SearchConfig) -> tuple[np.ndarray, np.ndarray, int]:
     """F^0 = F_Δ ∪ F_rnd with one constant α: (points, alphas, len(F_Δ)); N formations.
 
-    With ``cfg.library``, the shape library's outlines (at their own α_f, so they are drawn as
-    outlined) join F_Δ on top of the N: the first iteration evaluates N + K formations.
+    With ``cfg.library``, the shape library's outlines join F_Δ on top of the N: the first iteration
+    evaluates N + K formations. With a trust region (``cfg.trust_iou`` > 0) they are ordered
+    formations, drawn as the outlines themselves (α = ORDERED); without, at their own α_f.
     """
     shapes = predefined_formations(rng, cfg.drones, cfg.shape_variants, cfg.shape_noise)[: cfg.population]
     rnd = random_formations(rng, cfg.population - len(shapes), cfg.drones)
@@ -139,7 +151,7 @@ def initial_pool(rng: np.random.Generator, cfg: SearchConfig) -> tuple[np.ndarra
         return np.concatenate([shapes, rnd]), alphas, len(shapes)
     from planner.library import library_formations
 
-    lib_p, lib_a = library_formations(cfg.drones)
+    lib_p, lib_a = library_formations(cfg.drones, ordered=cfg.trust_iou > 0)
     points = np.concatenate([shapes, lib_p, rnd])
     alphas = np.concatenate([alphas[: len(shapes)], lib_a, alphas[len(shapes):]])
     return points, alphas, len(shapes) + len(lib_p)
@@ -193,7 +205,7 @@ def next_population(
         one = vary_one(rng, f, cfg.one_variants, cfg.one_noise)
         contour = vary_contour(rng, f, a, cfg.contour_noise)[None]
         new_p += [subd, one, contour, f[None]]
-        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([alpha_limit(f)])]
+        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([alpha_limit(f) if a >= 0 else a])]
     kept_p = np.concatenate(new_p)[: cfg.population]
     kept_a = np.concatenate(new_a)[: cfg.population]
     fresh = cfg.population - len(kept_p)

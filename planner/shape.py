@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
@@ -20,12 +21,26 @@ from planner.search import IterationRecord, SearchConfig, SearchOutcome, run_sea
 PROMPT_TEMPLATE = "A {colour} {word} shape"
 
 
+#: The longest word (or phrase) a formation is searched for, in characters.
+MAX_WORD_CHARS = 64
+
+
 def normalise_word(word: str) -> str:
-    """Trimmed lower-case word; ``InvalidInput`` when empty."""
+    """Trimmed lower-case word; ``InvalidInput`` when empty, too long or holding control characters."""
     w = " ".join(word.split()).lower()
     if not w:
         raise InvalidInput("the word is empty")
+    if len(w) > MAX_WORD_CHARS:
+        raise InvalidInput(f"the word has {len(w)} characters; at most {MAX_WORD_CHARS}")
+    if not w.isprintable():
+        raise InvalidInput("the word holds control characters")
     return w
+
+
+def word_stem(word: str) -> str:
+    """A file-name stem for ``word``: letters and digits, other runs as one ``_`` (never a path)."""
+    stem = re.sub(r"[^0-9a-z]+", "_", word.lower()).strip("_")
+    return stem[:MAX_WORD_CHARS] or "word"
 
 
 def colour_scores(scorer: Scorer, word: str) -> dict[str, float]:
@@ -46,19 +61,46 @@ def make_prompt(colour: str, word: str) -> str:
     return PROMPT_TEMPLATE.format(colour=colour, word=word)
 
 
+#: Score lost per unit of IoU by which a formation falls short of the trust region (``trust_iou``).
+TRUST_WEIGHT = 10.0
+
+
+def shape_masks(images: np.ndarray) -> np.ndarray:
+    """Filled pixels of rendered formations (B, H, W, 3) uint8 on white: (B, H·W) bool."""
+    return (images != 255).any(axis=-1).reshape(len(images), -1)
+
+
+def mask_iou(masks: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+    """IoU (B,) of each mask (B, P) bool with one anchor mask (P,) bool."""
+    inter = np.count_nonzero(masks & anchor, axis=1)
+    union = np.count_nonzero(masks | anchor, axis=1)
+    return inter / np.maximum(union, 1)
+
+
 def clip_objective(
-    scorer: Scorer, prompt: str, rgb: tuple[int, int, int], overlap: bool = True, min_gap: float = 0.0, drones: int = 30
+    scorer: Scorer,
+    prompt: str,
+    rgb: tuple[int, int, int],
+    overlap: bool = True,
+    min_gap: float = 0.0,
+    drones: int = 30,
+    anchor_mask: np.ndarray | None = None,
+    trust_iou: float = 0.0,
 ):
     """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt.
 
     Each formation is drawn as the one polygon its drones will fly, so the score belongs to the
     shape the show ends up with. With ``min_gap`` > 0, a contour on which ``drones`` evenly spaced
     drones would crowd (:func:`planner.contour.gap_ratio` below ``min_gap``) loses the shortfall.
+    With an ``anchor_mask`` (size·size bool, see :func:`shape_masks`) and ``trust_iou`` > 0, a
+    formation whose filled shape overlaps the anchor's by less than ``trust_iou`` loses
+    :data:`TRUST_WEIGHT` × the shortfall: the search refines the anchor instead of leaving it.
     With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
     current one (torch releases the GIL), so rendering hides behind the forward pass.
     """
     text = scorer.encode_texts([prompt])[0]
     size, step = scorer.image_size, scorer.batch_size
+    trust = anchor_mask is not None and trust_iou > 0
 
     def draw(points: np.ndarray, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         images, rings = render_contours(points, alphas, rgb, size)
@@ -66,6 +108,8 @@ def clip_objective(
         if min_gap > 0:
             ratios = np.array([gap_ratio(r, drones) if r is not None else 0.0 for r in rings])
             penalty = np.maximum(0.0, min_gap - ratios)
+        if trust:
+            penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(shape_masks(images), anchor_mask))
         return images, penalty
 
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
@@ -111,6 +155,7 @@ class ShapeResult:
     history: tuple[dict, ...]
     points: np.ndarray
     formation: np.ndarray
+    anchor: dict[str, str] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (lists, floats)."""
@@ -127,6 +172,7 @@ class ShapeResult:
             "history": [dict(h) for h in self.history],
             "points": np.round(self.points, 6).tolist(),
             "formation": np.round(self.formation, 6).tolist(),
+            "anchor": None if self.anchor is None else dict(self.anchor),
         }
 
     @classmethod
@@ -150,11 +196,49 @@ class ShapeResult:
                 history=tuple(dict(h) for h in d["history"]),
                 points=points,
                 formation=formation,
+                anchor=None if d.get("anchor") is None else {str(k): str(v) for k, v in dict(d["anchor"]).items()},
             )
         except KeyError as exc:
             raise InvalidInput(f"shape result is missing field {exc.args[0]!r}") from exc
         except (TypeError, ValueError) as exc:
             raise InvalidInput(f"shape result is malformed: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """The outline the search refines: a formation (M, 2) at its α, its mask, and where it came from
+    (``source``: "library" = the word's own outline, "clip" = the library outline CLIP scored best;
+    ``word``: the library word it was drawn for)."""
+
+    points: np.ndarray
+    alpha: float
+    mask: np.ndarray
+    source: str
+    word: str
+
+    def to_json(self) -> dict[str, Any]:
+        """Provenance only (the points are the search's business)."""
+        return {"source": self.source, "word": self.word}
+
+
+def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int], config: SearchConfig) -> Anchor | None:
+    """The trust region's anchor (see :class:`planner.search.SearchConfig` ``trust_iou``), or ``None``
+    when the search runs free (no library or no trust region)."""
+    if not config.library or config.trust_iou <= 0:
+        return None
+    from planner.library import library_formations, load_library, word_formations
+
+    points, alphas = word_formations(word, config.drones)
+    source, owner = "library", word
+    if len(points):
+        k = 0
+    else:  # a word the library lacks: CLIP picks among every outline
+        points, alphas = library_formations(config.drones, ordered=True)
+        objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones)
+        k = int(np.argmax(objective(points, alphas)))
+        source, owner = "clip", load_library()[1][k]
+    images, _ = render_contours(points[k : k + 1], alphas[k : k + 1], rgb, scorer.image_size)
+    return Anchor(points[k].copy(), float(alphas[k]), shape_masks(images)[0], source, owner)
 
 
 def evenly_on_contour(formation: np.ndarray, alpha: float, m: int) -> np.ndarray:
@@ -185,7 +269,9 @@ def search_shape_outcome(
         raise InvalidInput(f"unknown colour {colour!r}; choose from {', '.join(COLOURS)}")
     rgb = COLOURS[colour]
     prompt = make_prompt(colour, word)
-    objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones)
+    anchor = pick_anchor(scorer, word, prompt, rgb, config)
+    objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones,
+                               anchor_mask=None if anchor is None else anchor.mask, trust_iou=config.trust_iou)
     outcome = run_search(objective, config, seed, progress)
     result = ShapeResult(
         word=word,
@@ -200,6 +286,7 @@ def search_shape_outcome(
         history=tuple({"iteration": r.iteration, "best": r.best, "mean": r.mean} for r in outcome.history),
         points=evenly_on_contour(outcome.points, outcome.alpha, config.drones),
         formation=outcome.points,
+        anchor=None if anchor is None else anchor.to_json(),
     )
     return result, outcome
 

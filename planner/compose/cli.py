@@ -73,13 +73,19 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
         pick_colour,
         search_config_from_args,
         search_shape_outcome,
+        word_stem,
     )
+    from planner.vocabulary import oov_warning
 
     cfg = search_config_from_args(args)
     cache = args.cache.expanduser()
+    for word in words:  # every warning before the first search starts
+        warning = oov_warning(normalise_word(word), args.scorer)
+        if warning:
+            print(f"clipswarm plan: {warning}", file=sys.stderr)
     scorer, results = None, []
     for word in words:
-        path = cache / f"{word.replace(' ', '_')}-{cache_key(word, args.scorer, args.seed, cfg.to_dict())}.json"
+        path = cache / f"{word_stem(word)}-{cache_key(word, args.scorer, args.seed, cfg.to_dict())}.json"
         if path.exists():
             results.append(ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8"))))
             log_cached_search(recorder, results[-1])

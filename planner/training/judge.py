@@ -87,13 +87,20 @@ class SilhouetteJudge:
                 by_word.setdefault(w, []).append(ds.rings[i])
         return cls(by_word)
 
-    def word_scores(self, ring: np.ndarray) -> np.ndarray:
-        """Best IoU per candidate word (aligned with :attr:`words`), mirror images included."""
+    def first_index(self, word: str) -> int:
+        """Index of ``word``'s first silhouette among the judge's (they follow in the order given)."""
+        return int(np.flatnonzero(self._owner == self.words.index(word))[0])
+
+    def word_scores(self, ring: np.ndarray, exclude: int | None = None) -> np.ndarray:
+        """Best IoU per candidate word (aligned with :attr:`words`), mirror images included;
+        ``exclude`` leaves one reference silhouette out (by index, see :meth:`first_index`)."""
         best = np.zeros(len(self.words))
         for mirror in (False, True):
             m = normalised_mask(ring, self.size_px, mirror).reshape(-1)
             inter = self._masks @ m.astype(np.float64)
             iou = inter / np.maximum(self._area + m.sum() - inter, 1.0)
+            if exclude is not None:
+                iou[exclude] = 0.0
             np.maximum.at(best, self._owner, iou)
         return best
 

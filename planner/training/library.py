@@ -2,10 +2,16 @@
 
     .venv/bin/python -m planner.training.library     # writes planner/embedded/shape-library.npz
 
-Per training word, the most typical silhouette (highest mean mask IoU with the word's other
-training silhouettes) and, where the word has one, the most typical of those that differ from it
-(IoU under :data:`DISTINCT_IOU`). Only the ``train`` split is used: the validation icons and the
-reserved evaluation sets stay unseen. Seconds, from the cached dataset (built if missing).
+Per training word, up to :data:`CANDIDATES` typical, mutually distinct silhouettes (highest mean
+mask IoU with the word's other training silhouettes, IoU with each other under
+:data:`DISTINCT_IOU`) are resampled to :data:`JUDGE_DRONES` drones, the way a formation flies them,
+and ranked by how recognisable they are *among the training silhouettes of every word*: a
+silhouette judge (:class:`planner.training.judge.SilhouetteJudge`) over the whole train split,
+leaving the candidate's own icon out, ranks the candidate's word among all training words. The
+:data:`PER_WORD` best (lowest rank, then highest IoU with the word) are kept, most recognisable
+first: the search's anchor for a word is its first outline. Only the ``train`` split is used: the
+validation icons and the reserved evaluation sets stay unseen. A minute, from the cached dataset
+(built if missing).
 """
 
 from __future__ import annotations
@@ -16,11 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.contour import resample_closed
 from planner.library import LIBRARY_PATH, normalise_outline, save_library
-from planner.training.judge import normalised_mask
+from planner.training.judge import SilhouetteJudge, normalised_mask
 
 PER_WORD = 2
 DISTINCT_IOU = 0.8
+#: Typical silhouettes per word considered, and the drones of the formation they are judged as.
+CANDIDATES = 4
+JUDGE_DRONES = 30
 
 
 def typical(rings: list[np.ndarray], per_word: int = PER_WORD) -> list[int]:
@@ -40,15 +50,29 @@ def typical(rings: list[np.ndarray], per_word: int = PER_WORD) -> list[int]:
     return chosen
 
 
+def recognisability(judge: SilhouetteJudge, ring: np.ndarray, word: str, own: int) -> tuple[int, float]:
+    """(rank of ``word``, IoU with it) for ``ring`` among the judge's words, leaving out the judge's
+    silhouette number ``own`` (the candidate's own icon, which would match it exactly)."""
+    scores = judge.word_scores(ring, exclude=own)
+    iou = float(scores[judge.words.index(word)])
+    return int((scores > iou).sum()) + 1, iou
+
+
 def build_library(ds, per_word: int = PER_WORD) -> tuple[np.ndarray, list[str]]:
-    """Outlines (K, P, 2) and their words from the dataset's train split."""
+    """Outlines (K, P, 2) and their words from the dataset's train split, most recognisable first."""
     by_word: dict[str, list[np.ndarray]] = {}
     for i in ds.indices("train"):
         by_word.setdefault(ds.words[i], []).append(ds.rings[i])
+    judge = SilhouetteJudge(by_word)
+    first = {w: judge.first_index(w) for w in judge.words}
     outlines, words = [], []
     for w in sorted(by_word):
-        for k in typical(by_word[w], per_word):
-            outlines.append(normalise_outline(by_word[w][k]))
+        rings = by_word[w]
+        cands = typical(rings, max(per_word, CANDIDATES))
+        keys = {k: recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
+                                   first[w] + k) for k in cands}
+        for k in sorted(cands, key=lambda k: (keys[k][0], -keys[k][1]))[:per_word]:
+            outlines.append(normalise_outline(rings[k]))
             words.append(w)
     return np.stack(outlines), words
 

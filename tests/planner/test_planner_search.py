@@ -63,7 +63,7 @@ def test_contour_moves_robots_evenly_onto_the_outline() -> None:
 
 
 def test_next_population_keeps_the_best_and_adds_each_variation() -> None:
-    cfg = SearchConfig(population=60, n_best=4, drones=10, one_variants=2)
+    cfg = SearchConfig(population=60, n_best=4, drones=10, one_variants=2, library=0)
     rng = np.random.default_rng(0)
     pts, alphas, _ = initial_pool(rng, cfg)
     scores = np.arange(60, dtype=float)
@@ -98,21 +98,28 @@ def test_library_outlines_join_the_initial_pool_as_outlined() -> None:
     cfg = SearchConfig(population=60, shape_variants=3, drones=24)
     pts, alphas, n_given = initial_pool(np.random.default_rng(0), cfg)
     assert len(pts) == 60 + len(outlines) and n_given == 5 * 4 + len(outlines)
-    lib_p, lib_a = library_formations(24)
+    lib_p, lib_a = library_formations(24, ordered=True)  # the default search refines outlines as drawn
     assert np.array_equal(pts[20 : 20 + len(lib_p)], lib_p) and np.array_equal(alphas[20 : 20 + len(lib_p)], lib_a)
     assert (alphas[n_given:] == cfg.init_alpha).all()
+    free_pts, free_alphas, _ = initial_pool(np.random.default_rng(0), SearchConfig(population=60, shape_variants=3,
+                                                                                   drones=24, trust_iou=0.0))
+    alpha_p, alpha_a = library_formations(24)  # without a trust region: each outline at its alpha_f
+    assert np.array_equal(free_alphas[20 : 20 + len(alpha_p)], alpha_a) and (alpha_a > 0).all()
     # each outline is drawn as itself: its contour at its own alpha covers the outline's area, not its hull
     from shapely.geometry import Polygon
 
     concave = [k for k, o in enumerate(outlines) if Polygon(o).area < 0.8 * Polygon(o).convex_hull.area]
     assert len(concave) > 100
-    drawn_err, hull_err = [], []
+    drawn_err, alpha_err, hull_err = [], [], []
     for k in concave[:60]:
         truth = Polygon(outlines[k])
         drawn_err.append(Polygon(contour_ring(lib_p[k], float(lib_a[k]))).symmetric_difference(truth).area / truth.area)
+        alpha_err.append(Polygon(contour_ring(alpha_p[k], float(alpha_a[k]))).symmetric_difference(truth).area / truth.area)
         hull_err.append(Polygon(contour_ring(lib_p[k], 0.0)).symmetric_difference(truth).area / truth.area)
     assert min(hull_err) > 0.2  # concave: its hull is clearly another shape
-    assert np.mean(np.less(drawn_err, hull_err)) > 0.7 and np.median(drawn_err) < np.median(hull_err) - 0.05
+    assert np.mean(np.less(alpha_err, hull_err)) > 0.7 and np.median(alpha_err) < np.median(hull_err) - 0.05
+    # ordered: the polygon through the robots in order, far closer to the outline (24 robots: 14 % against 27 %)
+    assert np.median(drawn_err) < 0.6 * np.median(alpha_err)
 
 
 def test_a_missing_library_is_a_one_line_error(tmp_path) -> None:
@@ -149,3 +156,18 @@ def test_search_improves_a_known_objective_over_iterations() -> None:
     assert np.array_equal(again.points, out.points) and again.score == out.score
     other = run_search(iou, cfg, seed=1)
     assert not np.array_equal(other.points, out.points)
+
+
+def test_ordered_formations_stay_ordered_through_every_variation() -> None:
+    from planner.alpha import ORDERED
+
+    cfg = SearchConfig(population=40, n_best=2, drones=12, one_variants=2, library=0)
+    ring = np.column_stack([0.5 + 0.3 * np.cos(np.linspace(0, 2 * np.pi, 12, endpoint=False)),
+                            0.5 + 0.3 * np.sin(np.linspace(0, 2 * np.pi, 12, endpoint=False))])
+    pts = np.repeat(ring[None], 40, axis=0)
+    alphas = np.zeros(40)
+    alphas[:2] = ORDERED
+    new_p, new_a, kept = next_population(np.random.default_rng(1), pts, alphas, np.arange(40.0)[::-1], cfg)
+    per_best = 4 + 2 + 1 + 1
+    assert (new_a[: 2 + 2 * per_best] == ORDERED).all()  # the kept two and all their variants
+    assert (new_a[2 + 2 * per_best:] == cfg.init_alpha).all()  # fresh random formations: the paper's alpha
