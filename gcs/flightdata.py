@@ -63,6 +63,40 @@ class FlightConfig:
     """Speed of the abort move to each vehicle's landing column."""
     stall_timeout_s: float = bounded(20.0, ge=1, le=3600, unit="s")
     """The show clock standing still this long (wall seconds; on the vehicle clock: no vehicle heard) ends the flight: LAND is sent, the report says so, exit 1."""
+    ground_alt_m: float = bounded(0.5, gt=0, le=10, unit="m")
+    """Height that separates the ground from the air: a disarmed vehicle below it counts as down, a
+    written-off vehicle above it as airborne (sent to LAND), and separation is measured above it."""
+    takeoff_done_frac: float = bounded(0.9, gt=0, le=1)
+    """Setpoints also take over once the climb reaches this fraction of the takeoff altitude."""
+    takeoff_tries: int = bounded(3, ge=1, le=10)
+    """NAV_TAKEOFF attempts for a vehicle that disarmed itself on the ground before its liftoff
+    (re-armed before each)."""
+    climbing_alt_m: float = bounded(0.3, gt=0, le=10, unit="m")
+    """A vehicle this high (or saying it is in the air) when its NAV_TAKEOFF retry is refused took the
+    first one: its ACK was lost."""
+    takeoff_grace_s: float = bounded(2.0, ge=0, le=60, unit="s")
+    """A vehicle found disarmed on the ground this soon after its liftoff (show seconds) is not yet
+    counted as down: it may still be arming."""
+    heartbeat_fresh_s: float = bounded(2.0, gt=0, le=60, unit="s")
+    """A vehicle counts as landed only when its last HEARTBEAT (the armed flag) is at most this much
+    older than its last position (wall seconds: both are times of reception)."""
+    ground_disarm_s: float = bounded(5.0, gt=0, le=600, unit="s")
+    """A landed vehicle still armed this long on the ground (show seconds) is sent DISARM again."""
+    failsafe_text_s: float = bounded(3.0, ge=0, le=60, unit="s")
+    """A vehicle's own failsafe is reported with the STATUSTEXT it sent in the last this many wall
+    seconds."""
+    drift_clear_frac: float = bounded(0.5, ge=0, le=1)
+    """The drift flag clears once the tracking error is below this fraction of drift_flag_m."""
+    abort_column_m: float = bounded(1.0, gt=0, le=100, unit="m")
+    """Abort: a vehicle starts down once it is this close (horizontally) to its landing column."""
+    abort_clearance_m: float = bounded(1.0, ge=0, le=100, unit="m")
+    """Abort: the move to the landing column is flown at the vehicle's own height, but at least this
+    far above landing_alt_m."""
+    abort_land_margin_m: float = bounded(0.3, ge=0, le=10, unit="m")
+    """Abort: LAND is sent once the descent is within this height above landing_alt_m."""
+    end_wait_s: float = bounded(5.0, ge=0, le=60, unit="s")
+    """A flight that ends early (clock stalled, vehicles not landed in time) waits this long (wall
+    seconds) for the LAND commands it sent to be acknowledged."""
     orca: OrcaConfig = field(default_factory=OrcaConfig)
 
     def __post_init__(self) -> None:

@@ -18,6 +18,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -72,6 +73,34 @@ def parse_fleet(specs: str | Iterable[str]) -> list[tuple[str, int]]:
     return out
 
 
+class LandedState(IntEnum):
+    """MAV_LANDED_STATE, as EXTENDED_SYS_STATE reports it."""
+
+    UNDEFINED = mavlink.MAV_LANDED_STATE_UNDEFINED
+    ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+    TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+    LANDING = mavlink.MAV_LANDED_STATE_LANDING
+
+    @classmethod
+    def of(cls, value: int) -> LandedState:
+        """The state a report names (a value outside the enum reads as UNDEFINED)."""
+        try:
+            return cls(value)
+        except ValueError:
+            return cls.UNDEFINED
+
+    @property
+    def airborne(self) -> bool:
+        """The vehicle says it is off the ground (in the air or taking off)."""
+        return self in (LandedState.IN_AIR, LandedState.TAKEOFF)
+
+    @property
+    def maybe_down(self) -> bool:
+        """The vehicle says it is on the ground, or does not say (a vehicle without the message)."""
+        return self in (LandedState.UNDEFINED, LandedState.ON_GROUND)
+
+
 @dataclass
 class VehicleState:
     """What telemetry says about one vehicle; wall times are ``time.monotonic()`` seconds."""
@@ -94,8 +123,8 @@ class VehicleState:
     battery_v: float | None = None
     #: SYS_STATUS pre-arm check bit (None: not reported)
     prearm_ok: bool | None = None
-    #: MAV_LANDED_STATE (0 undefined, 1 on ground, 2 in air, 3 taking off, 4 landing)
-    landed_state: int = 0
+    #: what EXTENDED_SYS_STATE last said (UNDEFINED until it is heard)
+    landed_state: LandedState = LandedState.UNDEFINED
     gps_fix: int = 0
     statustexts: deque = field(default_factory=lambda: deque(maxlen=20))
     #: frames dropped: other system id, bad signature, bad CRC
@@ -211,7 +240,7 @@ class Link:
             st.home_lat_lon_deg = (msg.latitude / 1e7, msg.longitude / 1e7)
             st.home_alt_amsl_m = msg.altitude / 1000.0
         elif kind == "EXTENDED_SYS_STATE":
-            st.landed_state = int(msg.landed_state)
+            st.landed_state = LandedState.of(int(msg.landed_state))
         elif kind == "GPS_RAW_INT":
             st.gps_fix = int(msg.fix_type)
         elif kind == "STATUSTEXT":

@@ -147,7 +147,7 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.problems.append(f"no heartbeat within {cfg.connect_timeout_s:g} s")
             continue
         c.mode, c.armed, c.battery_pct, c.prearm_ok = st.mode_name, st.armed, st.battery_pct, st.prearm_ok
-        if st.armed or st.landed_state not in (0, 1):
+        if st.armed or not st.landed_state.maybe_down:
             c.problems.append("already armed or flying")
         if st.prearm_ok is False:
             c.problems.append("not armable: " + (prearm_text(st) or "pre-arm checks fail (no PreArm text heard)"))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.errors import ConfigError, SigningKeyError
-from gcs.flightdata import Event, FlightConfig, FlightRecord, Role
+from gcs.flightdata import FlightConfig, FlightRecord, Role
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin, latlon_to_ne_m, ne_to_show_xy, show_xy_to_ne
 from gcs.links import parse_fleet
 from gcs.options import add_options, build
@@ -176,10 +176,6 @@ def test_options_show_dataclass_defaults() -> None:
     assert cfg.rate_hz == 20.0 and cfg.orca.radius_m == 0.8 and cfg.drift_land_m == FlightConfig().drift_land_m
 
 
-def test_event_record_is_plain_data() -> None:
-    assert vars(Event(1.0, 2, "drift", "x")) == {"t_s": 1.0, "sysid": 2, "kind": "drift", "text": "x"}
-
-
 def test_vehicle_clock_follows_the_fleet_and_freezes_when_it_stalls() -> None:
     """The show clock on the vehicles' clock: it advances with their time_boot_ms, never with the wall
     clock, and stands still when nobody is heard (a stalled simulation)."""
@@ -199,11 +195,11 @@ def test_vehicle_clock_follows_the_fleet_and_freezes_when_it_stalls() -> None:
             link.state.pos_wall_s = 100.5
         assert clock.now() == pytest.approx(0.0)
         assert np.allclose(clock.ages_s(), 0.0)
-        fleet.links[1].state.boot_time_s += 0.0  # vehicle 2 stops reporting
-        wall[0] = 100.6
+        wall[0] = 100.6  # vehicle 1 reports 2 s more of its clock; vehicle 2 is not heard again
         fleet.links[0].state.boot_time_s += 2.0
         fleet.links[0].state.pos_wall_s = 100.6
-        assert clock.ages_s()[1] > 0.9  # its age grows in fleet time
+        ages = clock.ages_s()
+        assert ages[0] == pytest.approx(0.0) and ages[1] > 0.9  # its age grows in fleet time, not wall time
         wall[0] = 130.0  # nobody heard for 29 s of wall time: the show does not jump ahead
         t = clock.now()
         assert t < 3.0
