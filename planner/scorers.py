@@ -7,8 +7,9 @@ Scorers are looked up by spec string in a registry of prefixes::
     openclip:ViT-B-32/path/to/ckpt.pt an architecture with a local checkpoint file
     openclip:ViT-B-32/random          random weights (speed benchmarks only)
     openclip:local-dir:/path/folder   a self-contained open_clip folder (config + weights)
+    embedded[:NAME]                   the project's own contour-trained model (planner/embedded/)
 
-Other packages add prefixes with :func:`register_scorer` (the embedded model does).
+The backends are one explicit list, :data:`BACKENDS` (no registration by import side effect).
 """
 
 from __future__ import annotations
@@ -25,34 +26,45 @@ from typing import Any
 
 import numpy as np
 
+from planner import embedded
 from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
 
 ScorerFactory = Callable[[str], "Scorer"]
-#: fingerprint(rest_of_spec) -> the files whose content defines the scorer's weights.
+#: weight_files(rest_of_spec) -> the files whose content defines the scorer's weights.
 WeightFiles = Callable[[str], list[Path]]
 
-_REGISTRY: dict[str, tuple[ScorerFactory, str, WeightFiles | None]] = {}
 
+@dataclass(frozen=True)
+class Backend:
+    """One kind of scorer: specs ``prefix`` or ``prefix:REST`` are built by ``factory(REST)``.
 
-def register_scorer(prefix: str, factory: ScorerFactory, help_: str = "", weight_files: WeightFiles | None = None) -> None:
-    """Register ``factory(rest_of_spec) -> Scorer`` for specs ``prefix`` or ``prefix:...``.
-
-    ``weight_files(rest)`` names the local files holding the weights, so that results cached for a
+    ``weight_files(REST)`` names the local files holding the weights, so that results cached for a
     spec are not reused once its weights change (see :func:`scorer_fingerprint`).
-    Raises ``ScorerError`` if the prefix is already taken (duplicates are bugs, never overrides).
     """
-    if prefix in _REGISTRY:
-        raise ScorerError(f"scorer prefix {prefix!r} is already registered")
-    _REGISTRY[prefix] = (factory, help_, weight_files)
+
+    prefix: str
+    factory: ScorerFactory
+    help: str
+    weight_files: WeightFiles
+
+
+def _backend(spec: str) -> tuple[Backend, str]:
+    """The backend of ``spec`` and the rest of the spec; UnknownScorer when none has its prefix."""
+    prefix, _, rest = spec.partition(":")
+    by_prefix = {b.prefix: b for b in BACKENDS}
+    if not spec or prefix not in by_prefix:
+        raise UnknownScorer(f"unknown scorer {spec!r}; known prefixes: {', '.join(sorted(by_prefix))}")
+    return by_prefix[prefix], rest
 
 
 def scorer_fingerprint(spec: str) -> str:
     """A string that changes whenever the scorer named by ``spec`` would score differently:
     the spec plus a digest of its local weight files (without building the model)."""
-    _load_plugins()
-    prefix, _, rest = spec.partition(":")
-    entry = _REGISTRY.get(prefix)
-    files = entry[2](rest) if entry is not None and entry[2] is not None else []
+    try:
+        backend, rest = _backend(spec)
+    except UnknownScorer:
+        return spec
+    files = backend.weight_files(rest)
     digests = [file_digest(str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file()]
     return spec if not digests else f"{spec}#{'+'.join(digests)}"
 
@@ -68,30 +80,17 @@ def file_digest(path: str, size: int, mtime_ns: int) -> str:
 
 
 def list_scorers() -> dict[str, str]:
-    """Registered scorer prefixes and their one-line help."""
-    _load_plugins()
-    return {prefix: entry[1] for prefix, entry in _REGISTRY.items()}
+    """Scorer prefixes and their one-line help."""
+    return {b.prefix: b.help for b in BACKENDS}
 
 
 def create_scorer(spec: str, device: str | None = None) -> Scorer:
     """Build the scorer named by ``spec`` (see the module docstring); ``device`` defaults to CUDA if present."""
-    _load_plugins()
-    prefix, _, rest = spec.partition(":")
-    if not spec or prefix not in _REGISTRY:
-        known = ", ".join(sorted(_REGISTRY))
-        raise UnknownScorer(f"unknown scorer {spec!r}; known prefixes: {known}")
-    scorer = _REGISTRY[prefix][0](rest)
+    backend, rest = _backend(spec)
+    scorer = backend.factory(rest)
     if device is not None:
         scorer.to(device)
     return scorer
-
-
-def _load_plugins() -> None:
-    """Import the modules that register scorers of their own (the embedded model), if present."""
-    import importlib.util
-
-    if importlib.util.find_spec("planner.embedded") is not None:
-        import planner.embedded  # noqa: F401  (registers on import)
 
 
 @dataclass
@@ -174,7 +173,7 @@ def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None)
     try:
         model, _, preprocess = open_clip.create_model_and_transforms(model_name, pretrained=pretrained)
     except RuntimeError as exc:
-        if "download" in str(exc).lower() or "offline" in str(exc).lower():
+        if pretrained is not None and _network_failure(exc):
             raise WeightsUnavailable(_weights_hint(model_name, pretrained)) from exc
         raise ScorerError(f"cannot build open_clip model {model_name!r}: {exc}") from exc
     except (ValueError, FileNotFoundError, KeyError) as exc:
@@ -194,6 +193,19 @@ def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None)
     import torch
 
     return scorer.to("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _network_failure(exc: BaseException) -> bool:
+    """True when open_clip's RuntimeError wraps a failed download: an OSError (no route, offline hub,
+    not in the local cache) in its chain of causes. Told by type, not by the message's words."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, OSError):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
 
 
 def _normalisation(preprocess: Any) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -256,10 +268,9 @@ def _openclip_factory(rest: str) -> Scorer:
     arch, sep, pretrained = rest.partition("/")
     if not arch or not sep or not pretrained:
         raise UnknownScorer(f"scorer spec {spec_id!r} must be openclip:ARCH/PRETRAINED (e.g. openclip:ViT-B-32/openai)")
-    from planner.embedded import register_configs
     from planner.torchcompat import import_open_clip
 
-    register_configs()  # the project's own architectures, so their weights can be named by path too
+    embedded.register_configs()  # the project's own architectures, so their weights can be named by path too
     if arch not in import_open_clip().list_models():
         raise UnknownScorer(f"open_clip has no architecture {arch!r}")
     return scorer_from_open_clip(spec_id, arch, None if pretrained == "random" else pretrained)
@@ -272,9 +283,27 @@ def _openclip_weight_files(rest: str) -> list[Path]:
     return [Path(rest.partition("/")[2])]
 
 
-register_scorer(
-    "openclip",
-    _openclip_factory,
-    "any open_clip model: openclip:ARCH/TAG|PATH|random or openclip:local-dir:DIR",
-    _openclip_weight_files,
+def _embedded_factory(rest: str) -> Scorer:
+    """``embedded`` or ``embedded:<name>``: the shipped config + safetensors, through open_clip."""
+    name = rest or embedded.DEFAULT_MODEL
+    if not (embedded.CONFIG_DIR / f"{name}.json").is_file():
+        known = ", ".join(sorted(p.stem for p in embedded.CONFIG_DIR.glob("*.json"))) or "none"
+        raise UnknownScorer(f"no embedded model {name!r} (known: {known})")
+    weights = embedded.weights_path(name)
+    if not weights.is_file():
+        raise ScorerError(
+            f"embedded model {name!r} has no weights at {weights}; rebuild them with "
+            f"`python -m planner.training.build --name {name}`"
+        )
+    embedded.register_configs()
+    return scorer_from_open_clip(f"embedded:{name}", name, str(weights))
+
+
+#: every scorer backend, in the order ``list_scorers`` shows them
+BACKENDS: tuple[Backend, ...] = (
+    Backend("openclip", _openclip_factory,
+            "any open_clip model: openclip:ARCH/TAG|PATH|random or openclip:local-dir:DIR", _openclip_weight_files),
+    Backend("embedded", _embedded_factory,
+            f"the project's contour-trained CLIP model (default {embedded.DEFAULT_MODEL})",
+            lambda rest: [embedded.weights_path(rest or embedded.DEFAULT_MODEL)]),
 )

@@ -5,15 +5,14 @@ path as every other scorer: the config in ``planner/embedded/configs/<name>.json
 with ``open_clip.add_model_config`` and the weights ``planner/embedded/<name>.safetensors`` are
 passed as ``pretrained=`` to ``open_clip.create_model_and_transforms``.
 
+This package holds the files and their paths; the scorer backend that builds from them is
+``embedded`` in :mod:`planner.scorers`' list of backends (imports point one way: scorers → embedded).
 Rebuild the weights with ``python -m planner.training.build`` (see docs/scorer.md).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-
-from planner.errors import ScorerError, UnknownScorer
-from planner.scorers import Scorer, register_scorer, scorer_from_open_clip
 
 EMBEDDED_DIR = Path(__file__).resolve().parent
 CONFIG_DIR = EMBEDDED_DIR / "configs"
@@ -35,27 +34,3 @@ def register_configs() -> None:
     from planner.torchcompat import import_open_clip
 
     import_open_clip().add_model_config(CONFIG_DIR)
-
-
-def _factory(rest: str) -> Scorer:
-    """``embedded`` or ``embedded:<name>``."""
-    name = rest or DEFAULT_MODEL
-    if not (CONFIG_DIR / f"{name}.json").is_file():
-        known = ", ".join(sorted(p.stem for p in CONFIG_DIR.glob("*.json"))) or "none"
-        raise UnknownScorer(f"no embedded model {name!r} (known: {known})")
-    weights = weights_path(name)
-    if not weights.is_file():
-        raise ScorerError(
-            f"embedded model {name!r} has no weights at {weights}; rebuild them with "
-            f"`python -m planner.training.build --name {name}`"
-        )
-    register_configs()
-    return scorer_from_open_clip(f"embedded:{name}", name, str(weights))
-
-
-register_scorer(
-    "embedded",
-    _factory,
-    f"the project's contour-trained CLIP model (default {DEFAULT_MODEL})",
-    lambda rest: [weights_path(rest or DEFAULT_MODEL)],
-)

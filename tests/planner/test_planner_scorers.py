@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
@@ -9,7 +10,7 @@ import pytest
 
 from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
 from planner.render import solid_colour_images
-from planner.scorers import create_scorer, list_scorers, register_scorer
+from planner.scorers import BACKENDS, Scorer, create_scorer, list_scorers
 from planner.shape import colour_scores, pick_colour
 from tests.conftest import TINY_MODEL_CFG
 
@@ -59,10 +60,18 @@ def test_embeddings_are_unit_norm_and_batched_consistently(tiny) -> None:
         tiny.encode_images(imgs[:, :8])
 
 
-def test_colour_pick_is_the_argmax_over_ten_colours(tiny) -> None:
-    scores = colour_scores(tiny, "lemon")
-    assert len(scores) == 10
-    assert pick_colour(tiny, "lemon") == max(scores, key=scores.get)
+@pytest.mark.parametrize(("word", "colour"), [("lemon", "yellow"), ("apple", "red"), ("leaf", "green")])
+def test_colour_pick_of_the_embedded_scorer(word: str, colour: str) -> None:
+    """The README's colour picks: the solid colour CLIP finds most like the bare word."""
+    scorer = _embedded()
+    scores = colour_scores(scorer, word)
+    assert len(scores) == 10 and len(set(scores.values())) == 10
+    assert pick_colour(scorer, word) == colour, scores
+
+
+@functools.cache
+def _embedded() -> Scorer:
+    return create_scorer("embedded", device="cpu")
 
 
 def test_registry_rejects_unknown_and_duplicate_specs() -> None:
@@ -73,8 +82,7 @@ def test_registry_rejects_unknown_and_duplicate_specs() -> None:
         create_scorer("openclip:ViT-B-32")
     with pytest.raises(UnknownScorer, match="no architecture"):
         create_scorer("openclip:Not-A-Model/openai")
-    with pytest.raises(ScorerError, match="already registered"):
-        register_scorer("openclip", lambda rest: None)
+    assert list(list_scorers()) == [b.prefix for b in BACKENDS] == ["openclip", "embedded"]
     with pytest.raises(ScorerError, match="not an open_clip model folder"):
         create_scorer("openclip:local-dir:/nonexistent")
 
@@ -88,9 +96,16 @@ def test_missing_pretrained_weights_fail_at_once() -> None:
         create_scorer("openclip:ViT-B-32/no-such-tag")
 
 
-@pytest.mark.parametrize("prefix", sorted(list_scorers()))
-def test_every_registered_scorer_has_help(prefix: str) -> None:
-    assert list_scorers()[prefix].strip()
+@pytest.mark.parametrize("prefix", [b.prefix for b in BACKENDS])
+def test_every_backend_builds_and_encodes_an_image(prefix: str, tiny_scorer_spec: str) -> None:
+    """Each backend in the list builds a scorer from a spec of its own and embeds one image."""
+    spec = {"openclip": tiny_scorer_spec, "embedded": "embedded"}[prefix]
+    scorer = create_scorer(spec, device="cpu")
+    assert scorer.id.startswith(prefix + ":") and list_scorers()[prefix].strip()
+    img = solid_colour_images(np.array([[255, 0, 0]]), scorer.image_size)
+    emb = scorer.encode_images(img)
+    assert emb.shape == (1, scorer.embed_dim) and np.isfinite(emb).all()
+    assert abs(float(np.linalg.norm(emb)) - 1.0) < 1e-4
 
 
 def test_overlapped_rendering_gives_the_same_scores(tiny) -> None:
@@ -139,3 +154,21 @@ def test_min_gap_penalises_crowded_contours(tiny) -> None:
     guarded = clip_objective(tiny, "A red coin shape", (255, 0, 0), min_gap=1.0)(pts, alphas)
     assert guarded[0] == pytest.approx(plain[0])  # a circle is legible: untouched
     assert guarded[1] < plain[1] - 0.2
+
+
+def test_a_download_failure_is_told_by_its_cause_type() -> None:
+    """open_clip wraps a failed download in a RuntimeError; what failed is the OSError under it."""
+    from planner.scorers import _network_failure
+
+    def wrapped(inner: BaseException) -> RuntimeError:
+        try:
+            try:
+                raise inner
+            except BaseException:
+                raise RuntimeError("Failed to download weights for tag 'openai': ...")  # noqa: B904 - as open_clip does
+        except RuntimeError as exc:
+            return exc
+
+    assert _network_failure(wrapped(ConnectionError("offline")))
+    assert not _network_failure(wrapped(KeyError("visual.proj")))
+    assert not _network_failure(RuntimeError("download offline"))  # the words alone say nothing
