@@ -15,16 +15,17 @@ DEFAULT_SCORER = "embedded"
 
 def build_shape_parser() -> argparse.ArgumentParser:
     """The argument parser of ``clipswarm shape``."""
-    from planner.shape import add_search_arguments
+    from planner.shape import add_search_arguments, seed_arg
+    from shows.flags import FlagParser
 
-    p = argparse.ArgumentParser(
+    p = FlagParser(
         prog="clipswarm shape",
         description="Search the formation of M drones whose filled alpha-shape CLIP finds most like "
         "'A <colour> <word> shape' (the CLIPSwarm paper), and write DIR/<word>.json and DIR/<word>.png.",
     )
     p.add_argument("word", help="the word to shape, e.g. heart")
     p.add_argument("--scorer", default=DEFAULT_SCORER, help="scorer spec, e.g. openclip:ViT-B-32/openai (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed; a seed makes a run exactly repeatable (default: %(default)s)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed; a seed makes a run exactly repeatable (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("shapes"), help="output folder (default: %(default)s)")
     p.add_argument("--rerun", type=Path, default=None, help="record each iteration's best image and scores to this .rrd file")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")

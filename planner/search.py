@@ -11,13 +11,16 @@ The core works on arrays: a population is ``points`` (N, M, 2) in the unit squar
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from planner.alpha import alpha_limit, contour_ring
 from planner.contour import resample_closed
 from planner.errors import InvalidInput
+from shows.errors import SettingError
+from shows.flags import bounded, flag_name
+from shows.flags import validate as validate_fields
 
 #: objective(points (N, M, 2), alphas (N,)) -> scores (N,), higher is better.
 Objective = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -25,58 +28,50 @@ Objective = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Settings of the formation search; defaults are the paper's budget."""
+    """Settings of the formation search; defaults are the paper's budget (ranges: :mod:`shows.flags`)."""
 
-    drones: int = field(default=30, metadata={"help": "M, robots per formation"})
-    population: int = field(default=500, metadata={"help": "N, formations per iteration"})
-    iterations: int = field(default=15, metadata={"help": "iterations (the first evaluates the initialisation pool)"})
-    n_best: int = field(default=50, metadata={"help": "b, best formations kept and varied each iteration"})
-    shape_variants: int = field(default=9, metadata={"help": "p, noisy variants of each predefined shape in F^0"})
-    one_variants: int = field(default=2, metadata={"help": "'one' variations per best formation (one robot moved)"})
-    init_alpha: float = field(default=0.0, metadata={"help": "constant alpha of F^0 and random formations (0 = convex hull)"})
-    shape_noise: float = field(default=0.02, metadata={"help": "std of the noise on predefined-shape variants"})
-    subd_noise: float = field(default=0.04, metadata={"help": "half-width of the uniform moves in a 'subd' half"})
-    one_noise: float = field(default=0.15, metadata={"help": "half-width of the uniform move of the 'one' robot"})
-    contour_noise: float = field(default=0.008, metadata={"help": "std of the noise after moving robots onto the contour"})
-    min_gap: float = field(
-        default=1.0,
-        metadata={
-            "help": "legibility: drones at least 3 places apart on the contour must stay this many neighbour "
-            "spacings apart, or the score is lowered by the shortfall (0 = the paper's plain CLIP similarity)"
-        },
-    )
-    library: int = field(
-        default=1,
-        metadata={
-            "help": "1: F^0 also holds the outlines of the shape library (planner/embedded/shape-library.npz), "
-            "for CLIP to pick from; 0: the paper's 5 predefined shapes only"
-        },
-    )
-    trust_iou: float = field(
-        default=0.85,
-        metadata={
-            "help": "trust region (with --library 1): the search refines one anchor outline (the word's own "
-            "first library outline, or the library outline CLIP scores best for a word the library lacks); a "
-            "formation whose filled shape overlaps the anchor's by less than this IoU loses twice the shortfall "
-            "(0 = no anchor, the free search of the paper)"
-        },
-    )
+    drones: int = bounded(30, ge=3, le=10_000)
+    """M, robots per formation"""
+    population: int = bounded(500, ge=1, le=1_000_000)
+    """N, formations per iteration"""
+    iterations: int = bounded(15, ge=1, le=10_000)
+    """iterations (the first evaluates the initialisation pool)"""
+    n_best: int = bounded(50, ge=1, le=1_000_000)
+    """b, best formations kept and varied each iteration (at most N)"""
+    shape_variants: int = bounded(9, ge=0, le=10_000)
+    """p, noisy variants of each predefined shape in F^0"""
+    one_variants: int = bounded(2, ge=0, le=1_000)
+    """'one' variations per best formation (one robot moved)"""
+    init_alpha: float = bounded(0.0, ge=0.0, le=1e6, unit="1/side")
+    """constant alpha of F^0 and random formations (0 = convex hull)"""
+    shape_noise: float = bounded(0.02, ge=0.0, le=1.0, unit="side")
+    """std of the noise on predefined-shape variants"""
+    subd_noise: float = bounded(0.04, ge=0.0, le=1.0, unit="side")
+    """half-width of the uniform moves in a 'subd' half"""
+    one_noise: float = bounded(0.15, ge=0.0, le=1.0, unit="side")
+    """half-width of the uniform move of the 'one' robot"""
+    contour_noise: float = bounded(0.008, ge=0.0, le=1.0, unit="side")
+    """std of the noise after moving robots onto the contour"""
+    min_gap: float = bounded(1.0, ge=0.0, le=10.0, unit="spacings")
+    """legibility: drones at least 3 places apart on the contour must stay this many neighbour spacings
+    apart, or the score is lowered by the shortfall (0 = the paper's plain CLIP similarity)"""
+    library: int = bounded(1, ge=0, le=1)
+    """1: F^0 also holds the outlines of the shape library (planner/embedded/shape-library.npz), for CLIP
+    to pick from; 0: the paper's 5 predefined shapes only"""
+    trust_iou: float = bounded(0.85, ge=0.0, le=1.0)
+    """trust region (with --library 1): the search refines one anchor outline (the word's own first
+    library outline, or the library outline CLIP scores best for a word the library lacks), drawn as
+    the outline itself; a formation whose filled shape overlaps the anchor's by less than this IoU loses
+    10 x the shortfall (0 = no anchor, the free search of the paper)"""
 
     def validate(self) -> None:
-        """Raise ``InvalidInput`` naming the first setting that cannot work."""
-        if self.drones < 3:
-            raise InvalidInput(f"--drones must be at least 3 (a shape needs an area), got {self.drones}")
-        if self.population < 1 or self.iterations < 1:
-            raise InvalidInput("--population and --iterations must be at least 1")
-        if not 1 <= self.n_best <= self.population:
+        """Raise ``InvalidInput`` naming the first setting (as its flag) that cannot work."""
+        try:
+            validate_fields(self)
+        except SettingError as exc:
+            raise InvalidInput(f"{flag_name(exc.name)}: {exc.problem}") from None
+        if self.n_best > self.population:
             raise InvalidInput(f"--n-best must be in 1..population ({self.population}), got {self.n_best}")
-        if self.library not in (0, 1):
-            raise InvalidInput(f"--library must be 0 or 1, got {self.library}")
-        if not 0.0 <= self.trust_iou <= 1.0:
-            raise InvalidInput(f"--trust-iou must be in 0..1, got {self.trust_iou}")
-        for f in fields(self):
-            if isinstance(getattr(self, f.name), (int, float)) and getattr(self, f.name) < 0:
-                raise InvalidInput(f"--{f.name.replace('_', '-')} must not be negative")
 
     def to_dict(self) -> dict:
         """Plain dict of every setting (stored beside results, part of the cache key)."""

@@ -305,15 +305,25 @@ def search_shape(
 # --- command-line plumbing shared by `shape` and `plan` ------------------------------------------
 
 def add_search_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add one flag per :class:`SearchConfig` field (default and help from the dataclass)."""
-    group = parser.add_argument_group("formation search")
-    for f in fields(SearchConfig):
-        flag = "--" + f.name.replace("_", "-")
-        group.add_argument(flag, type=type(f.default), default=f.default, help=f"{f.metadata['help']} (default: %(default)s)")
+    """Add one flag per :class:`SearchConfig` field (default, range and help from the dataclass)."""
+    from shows.flags import add_options
+
+    add_options(parser, SearchConfig, title="formation search")
+
+
+def seed_arg(text: str) -> int:
+    """An argparse type for a search seed: an integer in 0 .. 2**63 - 1 (numpy's generators refuse negatives)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be >= 0 and < 2**63, got {value}")
+    return value
 
 
 def search_config_from_args(args: argparse.Namespace) -> SearchConfig:
     """The :class:`SearchConfig` of parsed arguments (validated)."""
-    cfg = SearchConfig(**{f.name: getattr(args, f.name) for f in fields(SearchConfig)})
+    cfg = SearchConfig(**{f.name: getattr(args, f.name) for f in fields(SearchConfig) if hasattr(args, f.name)})
     cfg.validate()
     return cfg

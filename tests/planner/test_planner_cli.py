@@ -45,7 +45,13 @@ def test_same_seed_same_result(tiny_scorer_spec: str, tmp_path: Path) -> None:
     [
         (["shape", "  ", "--scorer", "openclip:x/y"], "the word is empty"),
         (["shape", "cat", "--scorer", "bogus:thing"], "unknown scorer"),
-        (["shape", "cat", "--scorer", "openclip:ViT-B-32/random", "--drones", "2"], "--drones must be at least 3"),
+        (["shape", "cat", "--scorer", "openclip:ViT-B-32/random", "--drones", "2"], "--drones: must be >= 3"),
+        (["shape", "cat", "--subd-noise", "nan"], "--subd-noise: must be >= 0"),
+        (["shape", "cat", "--population", "0"], "--population: must be >= 1"),
+        (["shape", "cat", "--trust-iou", "inf"], "--trust-iou: must be >= 0 and <= 1"),
+        (["shape", "cat", "--seed", "-1"], "--seed: must be >= 0"),
+        (["shape", "cat", "--n-best", "600"], "--n-best must be in 1..population"),
+        (["shape", "x" * 300], "at most 64"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path: Path, capsys) -> None:
