@@ -19,6 +19,7 @@ from scipy.spatial.distance import pdist
 from gcs.flightdata import FlightRecord, Role
 from shows.io import write_atomic
 from shows.model import Show
+from shows.plots import figure_png
 
 
 def _arrays(rec: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -210,14 +211,12 @@ def write_png(show: Show, rec: FlightRecord, report: dict, path: str | Path) -> 
     fig.suptitle(f"{show.title}: {n} vehicles, landed={report['landed']}, "
                  f"tracking rms mean {report['tracking_summary']['rms_m_mean']} m")
     fig.tight_layout()
-    tmp = Path(str(path) + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(path)
+    write_atomic(path, figure_png(fig, dpi=90))
 
 
 #: Events drawn as warnings in the flight's event log (the rest are informational).
-WARN_EVENTS = ("failsafe", "drift", "link_lost", "abort", "command_failed", "fleet_silent", "crash", "land")
+WARN_EVENTS = frozenset({"vehicle_failsafe", "drift", "link_lost", "abort", "command_failed", "fleet_silent", "crashed",
+                         "retry"})
 
 
 def commanded_colours(rec: FlightRecord, t: np.ndarray) -> np.ndarray:
@@ -371,7 +370,7 @@ def _log_events(rr, stream, rec: FlightRecord, t, pos) -> None:
     sysids = list(rec.sysids)
     for ev in sorted(rec.events, key=lambda e: e.t_s):
         stream.set_time("show_time", duration=float(ev.t_s))
-        warn = any(w in ev.kind for w in WARN_EVENTS)
+        warn = ev.kind in WARN_EVENTS
         stream.log("flight/events", rr.TextLog(f"sysid {ev.sysid}: {ev.kind}: {ev.text}",
                                                level="WARN" if warn else "INFO"))
         stream.log("flight/separation/events", rr.Scalars(0.0))
