@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -31,6 +30,8 @@ from planner.scorers import create_scorer  # noqa: E402
 from planner.search import PREDEFINED_SHAPES, SearchConfig  # noqa: E402
 from planner.shape import search_shape_outcome  # noqa: E402
 from planner.training.dataset import PAPER_WORDS  # noqa: E402  (the paper's test set)
+from shows.io import write_atomic  # noqa: E402
+from shows.plots import figure_png  # noqa: E402
 
 
 def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]:
@@ -79,10 +80,7 @@ def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> N
         ax.scatter(p[:, 0], p[:, 1], s=3, c="k")
         ax.set_title(row["word"], fontsize=7)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
+    write_atomic(path, figure_png(fig))
 
 
 def main(argv: list[str] | None = None) -> int:

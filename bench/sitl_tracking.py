@@ -21,6 +21,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from shows.io import write_atomic  # noqa: E402
+from shows.plots import figure_png  # noqa: E402
 from sitl.config import SimConfig, VehicleConfig  # noqa: E402
 from sitl.world import VehicleSpec, World  # noqa: E402
 
@@ -188,10 +190,7 @@ def _plot(traces: dict, path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    tmp.replace(path)
+    write_atomic(path, figure_png(fig, dpi=90))
 
 
 if __name__ == "__main__":

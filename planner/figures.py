@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
 from planner.render import Canvas, render_formation, render_formations
 from planner.search import SearchOutcome
 from planner.shape import ShapeResult
+from shows.plots import figure_png
 
 FIG_PX = 160
 
@@ -63,7 +62,4 @@ def shape_row_png(result: ShapeResult, outcome: SearchOutcome) -> bytes:
         ax.set_yticks([])
     fig.suptitle(f"“{result.word}” → “{result.prompt}”  ({result.scorer})", fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig)

@@ -88,6 +88,10 @@ def normalise_outline(ring: np.ndarray, points: int = STORED_POINTS) -> np.ndarr
 
 def save_library(outlines: np.ndarray, words: list[str], path: Path = LIBRARY_PATH) -> None:
     """Write the library atomically."""
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, outlines=np.asarray(outlines, dtype=np.float16), words=np.asarray(words))
-    tmp.replace(path)
+    import io
+
+    from shows.io import write_atomic
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, outlines=np.asarray(outlines, dtype=np.float16), words=np.asarray(words))
+    write_atomic(path, buf.getvalue())

@@ -204,18 +204,6 @@ def check_output_path(path: str | Path, what: str = "output", folder: bool = Fal
     return path
 
 
-def _umask() -> int:
-    try:  # Linux: read it without changing process-wide state (other threads may be creating files)
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    umask = os.umask(0o022)
-    os.umask(umask)
-    return umask
-
-
 def write_temp(path: str | Path, data: bytes) -> Path:
     """Write data to a fresh temp file beside path (fsynced, usual permissions); returns the temp path.
     The caller renames it into place (:func:`os.replace`) or removes it."""
@@ -224,7 +212,8 @@ def write_temp(path: str | Path, data: bytes) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         sweep_stale_temps(path)
         tmp = temp_path(path)
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666 & ~_umask())
+        # 0o666: the kernel takes the umask off (the usual permissions), no process-wide umask toggled
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     except OSError as exc:
         raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:

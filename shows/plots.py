@@ -9,6 +9,18 @@ import numpy as np
 from .safety import SafetyReport
 
 
+def figure_png(fig, **savefig_kw) -> bytes:  # noqa: ANN001 - a matplotlib Figure (imported lazily)
+    """PNG bytes of a matplotlib figure, which is then closed (write them with :func:`shows.io.write_atomic`)."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", **savefig_kw)
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
 def report_png(report: SafetyReport, title: str = "") -> bytes:
     """PNG bytes with three panels: nearest-neighbour distance, max speeds, max acceleration vs time."""
     import matplotlib
@@ -45,7 +57,4 @@ def report_png(report: SafetyReport, title: str = "") -> bytes:
     verdict = "OK" if report.ok else f"{len(report.violations)} VIOLATION(S)"
     fig.suptitle(f"{title}  —  safety check: {verdict}".strip(" —"))
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig, dpi=100)

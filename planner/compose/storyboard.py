@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
 
 from shows.model import Show
+from shows.plots import figure_png
 
 
 def storyboard_png(show: Show, columns: int = 3) -> bytes:
@@ -47,7 +47,4 @@ def storyboard_png(show: Show, columns: int = 3) -> bytes:
         ax.set_zlabel("up (m)", color="#888888", fontsize=7)
     fig.suptitle(f"{show.title}  —  {show.drone_count} drones, {show.duration_s:.0f} s", color="white")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, facecolor="black")
-    plt.close(fig)
-    return buf.getvalue()
+    return figure_png(fig, dpi=90, facecolor="black")

@@ -85,11 +85,10 @@ class SilhouetteDataset:
         return sorted({self.words[i] for i in self.indices(split)})
 
     def save(self, path: Path) -> None:
-        """Pickle atomically (temp + rename)."""
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        with tmp.open("wb") as fh:
-            pickle.dump({"version": FORMAT_VERSION, "data": self.__dict__}, fh, protocol=5)
-        tmp.replace(path)
+        """Pickle atomically (:func:`shows.io.write_atomic`)."""
+        from shows.io import write_atomic
+
+        write_atomic(path, pickle.dumps({"version": FORMAT_VERSION, "data": self.__dict__}, protocol=5))
 
     @classmethod
     def load(cls, path: Path) -> SilhouetteDataset:

@@ -336,19 +336,16 @@ def _normalisation(preprocess) -> tuple[tuple[float, ...], tuple[float, ...]]:
 def save_checkpoint(model, path: Path, meta: dict) -> None:
     """Weights as fp16 safetensors (integer buffers kept) plus a ``.json`` sidecar, both written atomically."""
     import torch
-    from safetensors.torch import save_file
+    from safetensors.torch import save
+
+    from shows.io import write_atomic
 
     state = {
         k: (v.detach().to(torch.float16) if v.is_floating_point() else v.detach()).contiguous()
         for k, v in model.state_dict().items()
     }
-    tmp = path.with_name(path.name + ".tmp")
-    save_file(state, str(tmp))
-    tmp.replace(path)
-    side = path.with_suffix(".json")
-    tmp = side.with_name(side.name + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=1, default=str), encoding="utf-8")
-    tmp.replace(side)
+    write_atomic(path, save(state))
+    write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=1, default=str).encode("utf-8"))
 
 
 def config_dict(cfg: TrainConfig, sample_cfg: SampleConfig) -> dict:
