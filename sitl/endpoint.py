@@ -24,10 +24,9 @@ from sitl.signing import (
     SignedMAVLink,
     SigningStore,
     Stream,
-    read_signing_key,
     wall_timestamp,
 )
-from sitl.vehicle import Mode, Phase, Vehicle
+from sitl.vehicle import Mode, Vehicle
 
 #: forget a client that has been silent this long, seconds (wall clock)
 PEER_TIMEOUT_S = 30.0
@@ -315,6 +314,34 @@ class Endpoint:
         self._next_any = nxt
         self.out.flush()
 
+    def set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """MESSAGE_INTERVAL of one stream as MAV_CMD_SET_MESSAGE_INTERVAL means it: 0 the default rate,
+        < 0 off, else every ``interval_us`` microseconds (at most 50 Hz). False for a stream this
+        endpoint does not send or a value that is not finite."""
+        if msg_id not in self.default_intervals or not math.isfinite(interval_us):
+            return False
+        if interval_us == 0:
+            self.intervals[msg_id] = self.default_intervals[msg_id]
+        elif interval_us < 0:
+            self.intervals[msg_id] = 0.0
+        else:
+            self.intervals[msg_id] = max(interval_us / 1e6, 0.02)
+        self._due[msg_id] = self.vehicle.time_s
+        self._next_any = 0.0
+        return True
+
+    def send_param_value(self, name: str, value: float, count: int, index: int) -> None:
+        """PARAM_VALUE of one parameter (REAL32, as ArduPilot reports them)."""
+        self.mav.param_value_send(name.encode("ascii"), float(value), mavlink.MAV_PARAM_TYPE_REAL32, count, index)
+
+    def send_ping(self, time_usec: int, seq: int, target_system: int, target_component: int) -> None:
+        """PING reply."""
+        self.mav.ping_send(time_usec, seq, target_system, target_component)
+
+    def send_timesync(self, tc1: int, ts1: int) -> None:
+        """TIMESYNC reply."""
+        self.mav.timesync_send(tc1, ts1)
+
     def send_message(self, msg_id: int) -> bool:
         """Send one message by id now; False if this endpoint cannot produce it."""
         fn = self._senders.get(msg_id)
@@ -440,4 +467,4 @@ class Endpoint:
         self.mav.command_ack_send(command, result, 0, 0, target_system, target_component)
 
 
-__all__ = ["Counters", "Endpoint", "Phase", "read_signing_key"]
+__all__ = ["Counters", "Endpoint"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -12,10 +12,32 @@ from sitl.control import Target
 from sitl.errors import ParamRefused
 from sitl.geo import latlon_to_ne
 from sitl.params import get_param, param_names, set_param
-from sitl.vehicle import FORCE_MAGIC, Mode
+from sitl.vehicle import FORCE_MAGIC, Mode, Vehicle
 
-if TYPE_CHECKING:
-    from sitl.endpoint import Endpoint
+
+class Replies(Protocol):
+    """What the handlers use of their endpoint (:class:`sitl.endpoint.Endpoint`): its vehicle and its
+    public senders. Nothing else of the endpoint is theirs to touch."""
+
+    vehicle: Vehicle
+
+    def send_ack(self, command: int, result: int, target_system: int, target_component: int) -> None:
+        """COMMAND_ACK."""
+
+    def send_message(self, msg_id: int) -> bool:
+        """One message by id now; False when the endpoint cannot produce it."""
+
+    def set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """MESSAGE_INTERVAL of one stream (0 default, < 0 off); False when refused."""
+
+    def send_param_value(self, name: str, value: float, count: int, index: int) -> None:
+        """PARAM_VALUE."""
+
+    def send_ping(self, time_usec: int, seq: int, target_system: int, target_component: int) -> None:
+        """PING reply."""
+
+    def send_timesync(self, tc1: int, ts1: int) -> None:
+        """TIMESYNC reply."""
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -46,7 +68,7 @@ def _finite(*values: float) -> bool:
 class Handlers:
     """Dispatch of incoming messages for one endpoint; ``handle`` returns False for ignored messages."""
 
-    def __init__(self, ep: Endpoint) -> None:
+    def __init__(self, ep: Replies) -> None:
         self.ep = ep
         self.v = ep.vehicle
         self.names = param_names()
@@ -140,18 +162,7 @@ class Handlers:
         return UNSUPPORTED
 
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
-        ep = self.ep
-        if msg_id not in ep.default_intervals or not _finite(interval_us):
-            return UNSUPPORTED
-        if interval_us == 0:
-            ep.intervals[msg_id] = ep.default_intervals[msg_id]
-        elif interval_us < 0:
-            ep.intervals[msg_id] = 0.0
-        else:
-            ep.intervals[msg_id] = max(interval_us / 1e6, 0.02)  # at most 50 Hz
-        ep._due[msg_id] = self.v.time_s
-        ep._next_any = 0.0
-        return ACCEPTED
+        return ACCEPTED if self.ep.set_interval(msg_id, interval_us) else UNSUPPORTED
 
     def _reposition(self, p: tuple[float, ...], frame: int | None) -> int:
         v = self.v
@@ -241,8 +252,7 @@ class Handlers:
     def _send_param(self, index: int) -> None:
         name = self.names[index]
         value = get_param(self.v.cfg, name, self.v.sysid)
-        self.ep.mav.param_value_send(name.encode("ascii"), float(value), mavlink.MAV_PARAM_TYPE_REAL32,
-                                     len(self.names), index)
+        self.ep.send_param_value(name, float(value), len(self.names), index)
 
     def param_request_list(self, m: Any) -> bool:
         """PARAM_REQUEST_LIST: every parameter, in index order."""
@@ -298,14 +308,14 @@ class Handlers:
         """PING request (target 0) -> PING reply to the sender."""
         if m.target_system != 0:
             return False
-        self.ep.mav.ping_send(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
+        self.ep.send_ping(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
         return True
 
     def timesync(self, m: Any) -> bool:
         """TIMESYNC request (tc1 == 0) -> reply with our clock in tc1."""
         if m.tc1 != 0:
             return True
-        self.ep.mav.timesync_send(time.monotonic_ns(), m.ts1)
+        self.ep.send_timesync(time.monotonic_ns(), m.ts1)
         return True
 
 

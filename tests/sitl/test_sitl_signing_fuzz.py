@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl.endpoint import read_signing_key
 from sitl.errors import SigningKeyError
+from sitl.signing import read_signing_key
 from tests.sitl.conftest import Gcs, fly
 
 KEY = bytes(range(32))
