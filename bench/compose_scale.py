@@ -29,10 +29,10 @@ def run(n: int, save_dir: Path | None, cfg: ComposeConfig) -> dict:
     result = compose_show(forms, n, cfg, title=f"bench {n} drones", path_stats=True,
                           check=CheckConfig())
     total = time.perf_counter() - tic
-    flown = sum(t["path_m"] for t in result.transitions)
-    straight = sum(t["straight_m"] for t in result.transitions)
-    methods = [t["method"] for t in result.transitions]
-    layers = max(t["layers"] for t in result.transitions)
+    flown = sum(t.path_m or 0.0 for t in result.transitions)
+    straight = sum(t.straight_m or 0.0 for t in result.transitions)
+    methods = [t.method for t in result.transitions]
+    layers = max(t.layers for t in result.transitions)
     if save_dir is not None:
         from planner.compose.storyboard import storyboard_png
         from shows.io import write_atomic, write_show

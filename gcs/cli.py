@@ -185,6 +185,10 @@ def fly_main(argv: list[str]) -> int:
     return _run(args, addresses, key, configs)
 
 
+#: the fleet's own output lines repeated after a rehearsal (the SITL is a separate program: it speaks text)
+FLEET_NOTICE_WORDS = ("fault", "failsafe", "crash")
+
+
 def parse_origin(text: str) -> tuple[float, float]:
     """``--origin LAT,LON`` -> (lat_deg, lon_deg); ConfigError unless both are finite and on the globe."""
     from gcs.errors import ConfigError
@@ -237,7 +241,7 @@ def rehearse_main(argv: list[str]) -> int:
                             extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,
                                                  "wind_m_s": rcfg.wind_m_s, "loss": rcfg.loss,
                                                  "loss_side": "vehicle (sitl packet_loss fault)"}})
-                sitl_notes = [line for line in sitl.lines if "fault" in line or "ailsafe" in line or "rash" in line]
+                sitl_notes = [line for line in sitl.lines if any(w in line.lower() for w in FLEET_NOTICE_WORDS)]
         except GcsError as exc:
             _say(f"clipswarm rehearse: {exc}")
             return 1

@@ -112,7 +112,7 @@ class OrcaCorrector:
                 sim.setAgentPrefVelocity(i, (0.0, 0.0, 0.0))
         sim.doStep()
         vel = pref.copy()
-        for i in np.flatnonzero(cooperative):
-            vel[i] = sim.getAgentVelocity(int(i))
+        for k in np.flatnonzero(cooperative):
+            vel[k] = sim.getAgentVelocity(int(k))
         corrected = cooperative & (np.linalg.norm(vel - pref, axis=1) > cfg.deviation_m_s)
         return Correction(vel, pref, corrected)

@@ -469,7 +469,7 @@ def _array(v: Any, name: str, cols: int | None, dtype: type = np.float64, limit:
                 raise ShowFileError(f"{name}[{i}]", "must hold integers")
             if isinstance(x, int) and not -limit <= x <= limit:
                 raise ShowFileError(f"{name}[{i}]", f"must hold numbers within ±{limit:g}")
-    a = np.asarray(v, dtype=dtype)
+    a: np.ndarray = np.asarray(v, dtype=dtype)
     a = a.reshape(-1, cols) if cols is not None else a.reshape(-1)
     if a.dtype.kind == "f":
         bad = ~np.isfinite(a) if cols is None else ~np.isfinite(a).all(axis=1)

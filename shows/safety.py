@@ -215,7 +215,8 @@ def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
             series["nn_distance_m"][start + k] = float(d[:, 1].min())
             a = int(np.argmin(d1))
             if d1[a] < best.distance_m:
-                best = ClosestPair(float(d1[a]), *sorted((a, int(other[a]))), float(t[k]))
+                lo_id, hi_id = sorted((a, int(other[a])))
+                best = ClosestPair(float(d1[a]), lo_id, hi_id, float(t[k]))
             pr = tree.query_pairs(radius, output_type="ndarray")
             if not len(pr):
                 continue
@@ -238,8 +239,8 @@ def check_show(show: Show, config: CheckConfig | None = None) -> SafetyReport:
                 dmin, tmin = _refine_pairs(show, pairs[lo : lo + 20000], tk[lo : lo + 20000], half)
                 j = int(np.argmin(dmin))
                 if dmin[j] < best.distance_m:
-                    best = ClosestPair(float(dmin[j]), *sorted((int(pairs[lo + j, 0]), int(pairs[lo + j, 1]))),
-                                       float(tmin[j]))
+                    lo_id, hi_id = sorted((int(pairs[lo + j, 0]), int(pairs[lo + j, 1])))
+                    best = ClosestPair(float(dmin[j]), lo_id, hi_id, float(tmin[j]))
     report_parts = dict(
         max_altitude=alt.extreme(), max_speed_xy=vxy.extreme(), max_speed_z=vz.extreme(),
         max_accel=_max_segment_accel(show), max_sideways_low=side.extreme(),

@@ -252,6 +252,8 @@ class Handlers:
     def _send_param(self, index: int) -> None:
         name = self.names[index]
         value = get_param(self.v.cfg, name, self.v.sysid)
+        if value is None:  # cannot happen: the names are param_names()
+            return
         self.ep.send_param_value(name, float(value), len(self.names), index)
 
     def param_request_list(self, m: Any) -> bool:

@@ -124,12 +124,15 @@ def plan_main(argv: Sequence[str] | None = None) -> int:
     try:
         compose_cfg = plan_config(args, words)
         return _run_plan(args, words, compose_cfg)
-    except (PlannerError, ComposeInputError, SettingError, OutputPathError) as exc:
+    except (ComposeInputError, SettingError, OutputPathError) as exc:
         print(f"clipswarm plan: {exc}", file=sys.stderr)
         return 2
-    except (ComposeError, OutputError) as exc:
+    except (ComposeError, OutputError) as exc:  # a ComposeError is a PlannerError: no safe show is exit 1
         print(f"clipswarm plan: {exc}", file=sys.stderr)
         return 1
+    except PlannerError as exc:  # a bad word, scorer or setting
+        print(f"clipswarm plan: {exc}", file=sys.stderr)
+        return 2
     except ShowError as exc:  # the composed show is outside what a show file may hold (nothing written)
         print(f"clipswarm plan: the composed show cannot be written: {exc}", file=sys.stderr)
         return 1
@@ -195,8 +198,8 @@ def _run_plan(args: argparse.Namespace, words: list[str], compose_cfg: ComposeCo
             out.discard(args.rerun)
             print(f"clipswarm plan: warning: Rerun recording failed, {args.rerun} not written", file=sys.stderr)
     for tr in outcome.transitions:
-        print(f"transition to {tr['to']}: {tr['method']}, {tr['duration_s']:.1f} s"
-              f" ({tr['straight_conflicts']} straight-line conflicts)")
+        print(f"transition to {tr.to}: {tr.method}, {tr.duration_s:.1f} s"
+              f" ({tr.straight_conflicts} straight-line conflicts)")
     print("\n".join(outcome.report.summary_lines()))
     print(f"wrote {args.out} and {png}")
     if recorder is not None and not recorder.failed:

@@ -33,6 +33,30 @@ class FormationInput:
     score: float = 0.0
 
 
+@dataclass(frozen=True)
+class TransitionStats:
+    """One transition of the show: to which formation, how it was planned and flown."""
+
+    to: str
+    """The formation's word, or ``landing grid``."""
+    method: str
+    """How it was planned (see :data:`~planner.compose.config.TRANSITION_METHODS`)."""
+    duration_s: float
+    straight_conflicts: int
+    """Pairs of drones that straight synchronised lines would have brought too close."""
+    layers: int
+    """Depth layers of the formation flown to."""
+    path_m: float | None = None
+    """Flown path length summed over the drones (only with ``path_stats``)."""
+    straight_m: float | None = None
+    """Straight-line path length summed over the drones (only with ``path_stats``)."""
+
+    def to_meta(self) -> dict:
+        """The show file's ``meta.transitions`` entry (without the path lengths)."""
+        return {"to": self.to, "method": self.method, "duration_s": self.duration_s,
+                "straight_conflicts": self.straight_conflicts, "layers": self.layers}
+
+
 @dataclass(frozen=True, eq=False)
 class ComposeResult:
     """The show, its safety report, per-stage seconds and per-transition statistics."""
@@ -40,7 +64,7 @@ class ComposeResult:
     show: Show
     report: SafetyReport
     stage_s: dict[str, float]
-    transitions: tuple[dict, ...] = field(default_factory=tuple)
+    transitions: tuple[TransitionStats, ...] = field(default_factory=tuple)
 
 
 def hungarian(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -90,6 +114,26 @@ def _lights(times: list[tuple[float, tuple[int, int, int], bool]]) -> LightProgr
     return LightProgram(t, np.array([x[1] for x in times]), np.array([x[2] for x in times]))
 
 
+def _rgb(c: Sequence[int]) -> tuple[int, int, int]:
+    return int(c[0]), int(c[1]), int(c[2])
+
+
+def _transition(tracks: list[Track], pos: np.ndarray, goals: np.ndarray, t: float, cfg: ComposeConfig, to: str,
+                layers: int, path_stats: bool, stage: dict[str, float]) -> tuple[float, np.ndarray, TransitionStats]:
+    """Assign the drones at ``pos`` (N, 3) to ``goals`` (N, 3) (Hungarian), plan the transition and add it
+    to ``tracks`` from time ``t``. Returns the arrival time, the assignment (goal of drone i:
+    ``goals[perm[i]]``) and its statistics; the seconds spent go to ``stage``."""
+    tic = time.perf_counter()
+    perm = hungarian(pos, goals)
+    stage["assignment_s"] += time.perf_counter() - tic
+    tic = time.perf_counter()
+    plan = plan_transition(pos, goals[perm], cfg)
+    stage["transitions_s"] += time.perf_counter() - tic
+    t_end = apply_transition(tracks, plan, t, pos, goals[perm])
+    path, straight = _path_stats(pos, goals[perm], tracks, t, t_end) if path_stats else (None, None)
+    return t_end, perm, TransitionStats(to, plan.method, t_end - t, plan.straight_conflicts, layers, path, straight)
+
+
 def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: ComposeConfig | None = None,
                  title: str = "", meta: dict | None = None, check: CheckConfig | None = None,
                  path_stats: bool = False) -> ComposeResult:
@@ -104,6 +148,7 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
     size_m = auto_size_m([np.asarray(f.points, dtype=np.float64) for f in formations], cfg)
     placed = [place_formation(f.points, size_m, cfg) for f in formations]
     stage["placement_s"] = time.perf_counter() - tic
+    stage["assignment_s"] = stage["transitions_s"] = 0.0
 
     tracks = [Track() for _ in range(n_drones)]
     everyone = np.arange(n_drones)
@@ -112,26 +157,15 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
     knots = move_knots(homes, slots, env, cfg.speed_margin, v_z=min(cfg.takeoff_speed_m_s, env.max_speed_z_m_s))
     t = add_move(tracks, everyone, 0.0, homes, slots, knots)
     takeoff_end = t
-    idle = tuple(int(c) for c in cfg.idle_rgb)
+    idle = _rgb(cfg.idle_rgb)
     light_keys: list[tuple[float, tuple[int, int, int], bool]] = [(0.0, (0, 0, 0), False), (t, idle, True)]
     pos = slots.copy()
-    shown, stats = [], []
-    assign_s = plan_s = 0.0
+    shown: list[Formation] = []
+    stats: list[TransitionStats] = []
     for f, (goals, n_layers) in zip(formations, placed, strict=True):
-        tic = time.perf_counter()
-        perm = hungarian(pos, goals)
-        assign_s += time.perf_counter() - tic
-        tic = time.perf_counter()
-        plan = plan_transition(pos, goals[perm], cfg)
-        plan_s += time.perf_counter() - tic
-        t_start = t
-        t = apply_transition(tracks, plan, t, pos, goals[perm])
-        rec = {"to": f.word, "method": plan.method, "duration_s": t - t_start,
-               "straight_conflicts": plan.straight_conflicts, "layers": n_layers}
-        if path_stats:
-            rec["path_m"], rec["straight_m"] = _path_stats(pos, goals[perm], tracks, t_start, t)
+        t, perm, rec = _transition(tracks, pos, goals, t, cfg, f.word, n_layers, path_stats, stage)
         stats.append(rec)
-        rgb = tuple(int(c) for c in f.colour_rgb)
+        rgb = _rgb(f.colour_rgb)
         light_keys.append((t, rgb, True))
         arrive = t
         t += cfg.hold_s
@@ -142,19 +176,8 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
                                score=float(f.score), contour=np.asarray(f.points, dtype=np.float64),
                                t_start_s=arrive, t_end_s=t))
     # landing: back over the grid (any free slot, Hungarian), then straight down
-    tic = time.perf_counter()
-    perm = hungarian(pos, slots)
-    assign_s += time.perf_counter() - tic
-    tic = time.perf_counter()
-    plan = plan_transition(pos, slots[perm], cfg)
-    plan_s += time.perf_counter() - tic
     landing_start = t
-    t_start = t
-    t = apply_transition(tracks, plan, t, pos, slots[perm])
-    rec = {"to": "landing grid", "method": plan.method, "duration_s": t - t_start,
-           "straight_conflicts": plan.straight_conflicts, "layers": 1}
-    if path_stats:
-        rec["path_m"], rec["straight_m"] = _path_stats(pos, slots[perm], tracks, t_start, t)
+    t, perm, rec = _transition(tracks, pos, slots, t, cfg, "landing grid", 1, path_stats, stage)
     stats.append(rec)
     light_keys.append((t, idle, True))
     land_pos = homes[perm]
@@ -162,10 +185,9 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
                        v_z=min(cfg.landing_speed_m_s, env.max_speed_z_m_s))
     t = add_move(tracks, everyone, t, slots[perm], land_pos, knots)
     light_keys.append((t, (0, 0, 0), True))
-    stage["assignment_s"], stage["transitions_s"] = assign_s, plan_s
 
     drones = tuple(
-        Drone(id=int(i), home_m=tuple(float(x) for x in homes[i]),
+        Drone(id=int(i), home_m=(float(homes[i, 0]), float(homes[i, 1]), float(homes[i, 2])),
               trajectory=Trajectory(np.array(tracks[i].t_s), np.array(tracks[i].pos_m), np.array(tracks[i].vel_m_s)),
               lights=_lights(light_keys))
         for i in everyone
@@ -177,7 +199,7 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
         "compose": cfg_dict, "formation_size_m": size_m,
         "audience_position_m": [0.0, -cfg.audience_distance_m, 1.7],
         "segments_s": {"takeoff": [0.0, takeoff_end], "show": [takeoff_end, landing_start], "landing": [landing_start, t]},
-        "transitions": [{k: v for k, v in s.items() if k not in ("path_m", "straight_m")} for s in stats],
+        "transitions": [s.to_meta() for s in stats],
     })
     show = Show(drones=drones, formations=tuple(shown), safety=env, title=title, meta=show_meta)
     tic = time.perf_counter()

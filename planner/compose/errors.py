@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from planner.errors import PlannerError
 
-class ComposeError(Exception):
+
+class ComposeError(PlannerError):
     """A show cannot be composed (no safe plan found, or bad input); one-line message."""
 
 

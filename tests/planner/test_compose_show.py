@@ -79,7 +79,7 @@ def test_dense_formations_are_layered_in_depth() -> None:
     cfg = replace(ComposeConfig(), size_m=40.0)
     result = compose_show(forms, 120, cfg)
     assert result.report.ok
-    assert result.transitions[0]["layers"] > 1
+    assert result.transitions[0].layers > 1
     f = result.show.formations[0]
     pos, _, _ = result.show.sample_positions(np.array([f.t_start_s]))
     assert np.ptp(pos[:, 0, 1]) > 0  # several depths

@@ -7,11 +7,7 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from tests.sitl.conftest import free_port
-
-mavsdk = pytest.importorskip("mavsdk")
 
 SPEEDUP = 2.0
 

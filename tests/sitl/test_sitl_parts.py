@@ -145,8 +145,7 @@ def test_homes_from_the_golden_show_file():
     from pathlib import Path
 
     golden = Path(__file__).resolve().parents[1] / "shows" / "golden" / "show_v1.json"
-    if not golden.exists():
-        pytest.skip("no golden show file in this checkout")
+    assert golden.is_file(), f"{golden}: the tracked golden show file is missing"
     data = json.loads(golden.read_text())
     homes, origin = read_homes(golden)
     assert len(homes) == len(data["drones"])
