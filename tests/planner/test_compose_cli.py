@@ -61,5 +61,6 @@ def test_plan_bad_input_exits_2(tiny_scorer_spec: str, tmp_path: Path, capsys) -
     assert "empty word" in capsys.readouterr().err
     assert main(["plan", "cat", "--transition", "teleport", "--drones", "6", *base]) == 2
     assert "argument --transition: invalid choice: 'teleport'" in capsys.readouterr().err
-    assert main(["plan", "cat", "--scorer", "nosuch:thing", "--out", str(tmp_path / "s.json"), *BUDGET]) == 2
+    assert main(["plan", "cat", "--scorer", "nosuch:thing", "--out", str(tmp_path / "s.json"),
+                 "--cache", str(tmp_path / "c"), *BUDGET]) == 2
     assert not (tmp_path / "s.json").exists()
