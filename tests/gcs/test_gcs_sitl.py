@@ -222,12 +222,14 @@ def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # no
         assert sim.call(lambda w: w.endpoints[1].counters.rejected_signature) > 0
 
 
-def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("orca_on", [True, pytest.param(False, marks=pytest.mark.slow)], ids=["orca", "control"])
+def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bool) -> None:  # noqa: ANN001
     """B loses its link at 6 s and stays at the spot A is planned to fly into at 15 s: A must go around.
 
-    Control run (not repeated here): with ORCA effectively off (radius 0.01 m, no obstacle growth) the
-    true closest approach was 1.53-1.56 m; with the defaults 5.7 m.
+    The control run (``-m slow``) flies the same with ORCA effectively off (radius 0.01 m, no obstacle
+    growth): A then passes inside ORCA's protected spheres, so the test would notice ORCA not working.
     """
+    from gcs.orca import OrcaConfig
     from tests.gcs.showkit import crossing_show
 
     show = crossing_show()
@@ -241,12 +243,16 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports) -> None:  #
         if -a[2] > 0.5 and -b[2] > 0.5:
             state["min_true_m"] = min(state["min_true_m"], float(np.linalg.norm(a - b)))
 
-    report, final = _fly(show, free_ports(2), on_tick=tick, link_timeout_s=1.0)
+    orca = OrcaConfig() if orca_on else OrcaConfig(radius_m=0.01, obstacle_growth_m_s=0.0)
+    report, final = _fly(show, free_ports(2), on_tick=tick, link_timeout_s=1.0, orca=orca)
     kinds = [(e["sysid"], e["kind"]) for e in report["events"]]
     assert (1, "link_lost") in kinds
-    # true distance (JSBSim state), never inside ORCA's protected spheres (2 x 1 m)
-    assert state["min_true_m"] > 2.0, state
-    assert all(not a for a, _, _ in final.values())
+    # true distance (JSBSim state) against ORCA's protected spheres (2 x 1 m)
+    if orca_on:
+        assert state["min_true_m"] > 2.0, state
+        assert all(not a for a, _, _ in final.values())
+    else:
+        assert state["min_true_m"] < 2.0, state
 
 
 def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None:  # noqa: ANN001
