@@ -77,9 +77,25 @@ def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, caps
 
 
 def test_help_lists_every_default(capsys) -> None:  # noqa: ANN001
+    """Every field of the flight, pre-flight, link and ORCA configs is a flag with its default in --help."""
+    import dataclasses
+
+    from gcs.flightdata import FlightConfig
+    from gcs.links import LinkConfig
+    from gcs.orca import OrcaConfig
+    from gcs.preflight import PreflightConfig
+    from shows.flags import flag_name
+
+    expected = [(flag_name(f.name, prefix), f.default) for cls, prefix in
+                ((FlightConfig, ""), (PreflightConfig, ""), (LinkConfig, ""), (OrcaConfig, "orca"))
+                for f in dataclasses.fields(cls)
+                if isinstance(f.default, int | float | str | bool) and f.name not in ("speedup", "clock")]
+    assert len(expected) > 30
     for cmd in ("fly", "rehearse"):
         assert main([cmd, "--help"]) == 0
-        out = capsys.readouterr().out
-        for flag in ("--rate-hz", "--drift-land-m", "--orca-radius-m", "--home-tolerance-m", "--ack-timeout-s"):
-            assert flag in out
+        out = " ".join(capsys.readouterr().out.split())
+        for flag, default in expected:
+            assert f"[{flag} " in out or f"[{flag} |" in out, flag  # in the usage
+            help_of = out.rsplit(flag, 1)[1]  # its entry, after the usage
+            assert help_of.split("(default: ", 1)[1].startswith(f"{default})"), (flag, help_of[:200])
     assert "--faults" in out and "--speedup" in out

@@ -30,10 +30,16 @@ def test_round_trip_is_identical(tmp_path: Path) -> None:
 
 
 def test_write_leaves_no_temp_files_and_replaces_atomically(tmp_path: Path) -> None:
+    """The new file is renamed over the old one: a reader holding the old file (and a hard link to it)
+    still sees the old bytes, which a write in place (truncate, then write) would not leave."""
     target = tmp_path / "s.json"
     target.write_text("old", encoding="utf-8")
-    write_show(golden_show(), target)
-    assert [p.name for p in tmp_path.iterdir()] == ["s.json"]
+    os.link(target, tmp_path / "old-link")
+    with open(target, encoding="utf-8") as reader:
+        write_show(golden_show(), target)
+        assert reader.read() == "old"
+    assert (tmp_path / "old-link").read_text(encoding="utf-8") == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old-link", "s.json"]
     assert read_show(target) == golden_show()
 
 
