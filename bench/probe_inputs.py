@@ -107,7 +107,7 @@ def flag_probes(tmp: Path, tally: Counter, failures: list) -> None:
                     failures.append((name, flag, v, code, e[:200]))
 
 
-def json_show():  # noqa: ANN201
+def json_show():
     from tests.shows.showfactory import golden_show
 
     return golden_show()
@@ -121,7 +121,7 @@ def corrupt_files(tmp: Path) -> list[tuple[str, str]]:
            ("NaN literal", GOLDEN.read_text().replace('"score":0.3125', '"score":NaN')),
            ("truncated", GOLDEN.read_text()[:500]), ("empty", ""), ("binary", "\x00\xff garbage")]
 
-    def paths(obj, prefix=()):  # noqa: ANN001, ANN202
+    def paths(obj, prefix=()):
         if isinstance(obj, dict):
             for k, v in obj.items():
                 yield (*prefix, k)

@@ -240,7 +240,7 @@ def fuzz(n: int) -> str:
 CLI = [sys.executable, "-m", "clipswarm"]
 
 
-def _run(argv: list[str], timeout_s: float, during=None) -> tuple[int | str, float, str]:  # noqa: ANN001
+def _run(argv: list[str], timeout_s: float, during=None) -> tuple[int | str, float, str]:
     """(exit code or 'hang', wall seconds, last stderr line) of ``clipswarm argv``; ``during(t)`` polls."""
     import subprocess
 

@@ -33,7 +33,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     add_options(p, OrcaConfig, prefix="orca")
 
 
-def _configs(args: argparse.Namespace, speedup: float, clock: str):  # noqa: ANN202
+def _configs(args: argparse.Namespace, speedup: float, clock: str):
     from gcs.errors import ConfigError
     from gcs.flightdata import FlightConfig
     from gcs.links import LinkConfig
@@ -55,7 +55,7 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _progress(quiet: bool):  # noqa: ANN202
+def _progress(quiet: bool):
     tty = sys.stderr.isatty()
 
     def show(p: dict) -> None:
@@ -70,7 +70,7 @@ def _progress(quiet: bool):  # noqa: ANN202
 
 
 def _run(args: argparse.Namespace, addresses: list, key: bytes | None, configs: tuple,
-         on_tick=None, extra: dict | None = None) -> int:  # noqa: ANN001
+         on_tick=None, extra: dict | None = None) -> int:
     from gcs.errors import FlightAborted, GcsError, PreflightFailed
     from gcs.session import Outputs, fly_show, png_path, refused_path
 

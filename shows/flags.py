@@ -131,7 +131,7 @@ def flag_name(field_name: str, prefix: str = "") -> str:
     return "--" + (prefix + "-" if prefix else "") + field_name.replace("_", "-")
 
 
-def _parse_number(kind: type, bounds: Bounds | None):  # noqa: ANN202 - an argparse type callable
+def _parse_number(kind: type, bounds: Bounds | None):
     def parse(text: str) -> int | float:
         try:
             value = kind(text)

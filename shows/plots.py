@@ -9,7 +9,7 @@ import numpy as np
 from .safety import SafetyReport
 
 
-def figure_png(fig, **savefig_kw) -> bytes:  # noqa: ANN001 - a matplotlib Figure (imported lazily)
+def figure_png(fig, **savefig_kw) -> bytes:
     """PNG bytes of a matplotlib figure, which is then closed (write them with :func:`shows.io.write_atomic`)."""
     import matplotlib.pyplot as plt
 

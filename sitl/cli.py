@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     return _run(cfg, homes, key, faults, faultfile, args, say)
 
 
-def _run(cfg, homes, key, faults, faultfile, args, say) -> int:  # noqa: ANN001
+def _run(cfg, homes, key, faults, faultfile, args, say) -> int:
     from sitl.fleet import Fleet
 
     recorder = None

@@ -18,7 +18,7 @@ from tests.ports import free_udp_base
 _free_base = free_udp_base
 
 
-def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:
     show = tmp_path / "line.json"
     write_show(line_show(3), show)
     key = tmp_path / "show.key"
@@ -53,7 +53,7 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:  # noqa
 
 
 @pytest.mark.slow
-def test_rehearse_without_key_cannot_fly_a_signed_fleet(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_rehearse_without_key_cannot_fly_a_signed_fleet(tmp_path, capsys) -> None:
     """The fleet ignores unsigned traffic: a GCS without the key is not even answered, so it refuses to fly."""
     show = tmp_path / "one.json"
     write_show(line_show(1), show)
@@ -74,7 +74,7 @@ def test_rehearse_without_key_cannot_fly_a_signed_fleet(tmp_path, capsys) -> Non
 
 
 @pytest.mark.slow
-def test_rehearse_sigterm_aborts_and_lands_everyone(tmp_path) -> None:  # noqa: ANN001
+def test_rehearse_sigterm_aborts_and_lands_everyone(tmp_path) -> None:
     """SIGTERM to a running ``clipswarm rehearse``: every vehicle flies to its column and lands; exit 1."""
     import signal
     import time

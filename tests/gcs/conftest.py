@@ -8,7 +8,7 @@ from tests.ports import ports_free
 
 
 @pytest.fixture
-def free_ports():  # noqa: ANN201
+def free_ports():
     """free_ports(n) -> a base port with n consecutive free UDP ports (never the same twice per session)."""
     used = free_ports.used  # type: ignore[attr-defined]
 

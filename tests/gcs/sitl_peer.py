@@ -33,7 +33,7 @@ class SitlThread:
             if ahead > 0:
                 time.sleep(ahead)
 
-    def call(self, fn):  # noqa: ANN001, ANN201 - run fn(world) between two steps
+    def call(self, fn):
         """Run ``fn(world)`` between two physics steps (fault injection, inspection)."""
         with self._lock:
             return fn(self.world)

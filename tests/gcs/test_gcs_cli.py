@@ -13,7 +13,7 @@ from tests.gcs.sitl_peer import SitlThread
 
 
 @pytest.fixture
-def show_file(tmp_path):  # noqa: ANN001, ANN201
+def show_file(tmp_path):
     p = tmp_path / "line.json"
     write_show(line_show(2), p)
     return p
@@ -24,13 +24,13 @@ def show_file(tmp_path):  # noqa: ANN001, ANN201
     (["--fleet", "udpout:127.0.0.1:14550+2", "--signing-key", "/nonexistent/key"], "signing key /nonexistent/key: cannot read it"),
     (["--fleet", "udpout:127.0.0.1:14550+2", "--origin", "north"], "--origin must be LAT,LON"),
 ])
-def test_fly_bad_input_exits_2(show_file, capsys, argv, message) -> None:  # noqa: ANN001
+def test_fly_bad_input_exits_2(show_file, capsys, argv, message) -> None:
     assert main(["fly", str(show_file), *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("clipswarm fly:") and message in err[0]
 
 
-def test_fly_bad_show_exits_2(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_fly_bad_show_exits_2(tmp_path, capsys) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "clipswarm-show", "version": 99}')
     assert main(["fly", str(bad), "--fleet", "udpout:127.0.0.1:14550"]) == 2
@@ -38,7 +38,7 @@ def test_fly_bad_show_exits_2(tmp_path, capsys) -> None:  # noqa: ANN001
     assert main(["rehearse", str(tmp_path / "missing.json")]) == 2
 
 
-def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_path, free_ports, capsys) -> None:  # noqa: ANN001
+def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_path, free_ports, capsys) -> None:
     base = free_ports(2)
     report = tmp_path / "rep.json"
     # vehicle 2 stands 8 m north of where the show wants it; the show has no geodetic origin, so the
@@ -61,7 +61,7 @@ def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_pat
     assert report.with_suffix(".png").exists()
 
 
-def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, capsys) -> None:  # noqa: ANN001
+def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, capsys) -> None:
     from gcs.rehearse import read_faults
 
     f = tmp_path / "faults.txt"
@@ -76,7 +76,7 @@ def test_rehearse_faults_file_show_times_and_bad_lines(tmp_path, show_file, caps
     assert main(["fly", str(show_file), "--fleet", "udpout:127.0.0.1:1", "--set-param", "X"]) == 2
 
 
-def test_help_lists_every_default(capsys) -> None:  # noqa: ANN001
+def test_help_lists_every_default(capsys) -> None:
     """Every field of the flight, pre-flight, link and ORCA configs is a flag with its default in --help."""
     import dataclasses
 

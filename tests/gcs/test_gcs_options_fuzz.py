@@ -57,7 +57,7 @@ def test_every_config_number_is_a_flag() -> None:
     assert len(flags) >= 30
 
 
-def _configs(args, speedup: float):  # noqa: ANN001, ANN202
+def _configs(args, speedup: float):
     from gcs import cli
 
     return cli._configs(args, speedup, "vehicle")  # noqa: SLF001
@@ -98,7 +98,7 @@ def test_rehearse_flag_is_refused_in_one_line_or_valid(flag: str, value: str) ->
 
 
 @pytest.fixture
-def show_file(tmp_path):  # noqa: ANN001, ANN201
+def show_file(tmp_path):
     p = tmp_path / "line.json"
     write_show(line_show(2), p)
     return p
@@ -121,7 +121,7 @@ def show_file(tmp_path):  # noqa: ANN001, ANN201
     (["--set-param", "WPNAV_SPEED=1e300"], "--set-param"),
     (["--report", ""], "--report"),
 ])
-def test_fly_issue_probes_exit_2_before_any_link(show_file, tmp_path, capsys, argv, flag) -> None:  # noqa: ANN001
+def test_fly_issue_probes_exit_2_before_any_link(show_file, tmp_path, capsys, argv, flag) -> None:
     # port 9 (discard) on localhost: were the flight to start, the pre-flight would wait for it
     assert main(["fly", str(show_file), "--fleet", "udpout:127.0.0.1:9", "--connect-timeout-s", "30", *argv]) == 2
     err = capsys.readouterr().err
@@ -133,12 +133,12 @@ def test_fly_issue_probes_exit_2_before_any_link(show_file, tmp_path, capsys, ar
     (["--speedup", "nan"], "--speedup"), (["--loss", "1"], "--loss"), (["--wind-m-s", "1e9"], "--wind-m-s"),
     (["--base-port", "70000"], "--base-port"), (["--rate-hz", "inf"], "--rate-hz"),
 ])
-def test_rehearse_issue_probes_exit_2_before_any_fleet(show_file, capsys, argv, flag) -> None:  # noqa: ANN001
+def test_rehearse_issue_probes_exit_2_before_any_fleet(show_file, capsys, argv, flag) -> None:
     assert main(["rehearse", str(show_file), *argv]) == 2
     assert_refused_in_one_line(capsys.readouterr().err, flag)
 
 
-def test_report_onto_a_folder_or_fifo_is_refused(show_file, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_report_onto_a_folder_or_fifo_is_refused(show_file, tmp_path, capsys) -> None:
     import os
 
     fifo = tmp_path / "fifo"

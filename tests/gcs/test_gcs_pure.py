@@ -152,7 +152,7 @@ def test_parse_fleet() -> None:
             parse_fleet(bad)
 
 
-def test_signing_key_file(tmp_path) -> None:  # noqa: ANN001
+def test_signing_key_file(tmp_path) -> None:
     good = tmp_path / "k"
     good.write_text("  " + "ab" * 16 + "cd" * 16 + "\n")
     assert read_signing_key(good) == bytes.fromhex("ab" * 16 + "cd" * 16)

@@ -36,7 +36,7 @@ def _forge_all(base: int, n: int) -> None:
             evil.sendto(forged_heartbeat(), ("127.0.0.1", base + i))
 
 
-def test_forged_heartbeats_before_the_flight_do_not_lock_the_signed_gcs_out(free_ports) -> None:  # noqa: ANN001
+def test_forged_heartbeats_before_the_flight_do_not_lock_the_signed_gcs_out(free_ports) -> None:
     show = line_show(2)
     base = free_ports(2)
     with SitlThread(_homes(show), base, SPEEDUP, signing_key=KEY) as sim:
@@ -48,12 +48,12 @@ def test_forged_heartbeats_before_the_flight_do_not_lock_the_signed_gcs_out(free
         assert sim.call(lambda w: sum(ep.counters.rejected_signature for ep in w.endpoints.values())) >= 2
 
 
-def test_forged_heartbeats_mid_show_change_nothing_and_the_show_is_flown(free_ports) -> None:  # noqa: ANN001
+def test_forged_heartbeats_mid_show_change_nothing_and_the_show_is_flown(free_ports) -> None:
     show = line_show(2)
     base = free_ports(2)
     sent = {"n": 0}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if 8.0 <= t and sent["n"] < 5:  # in the air, streaming setpoints
             sent["n"] += 1
             _forge_all(base, 2)
@@ -65,7 +65,7 @@ def test_forged_heartbeats_mid_show_change_nothing_and_the_show_is_flown(free_po
     assert report["landed"] is True and report["flown"] is True and report["left_show"] == []
 
 
-def test_two_commands_to_one_vehicle_return_and_a_resend_keeps_its_callback(free_ports) -> None:  # noqa: ANN001
+def test_two_commands_to_one_vehicle_return_and_a_resend_keeps_its_callback(free_ports) -> None:
     show = line_show(1)
     base = free_ports(1)
     with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base)], config=FAST_LINKS) as fleet:
@@ -88,7 +88,7 @@ def test_two_commands_to_one_vehicle_return_and_a_resend_keeps_its_callback(free
 
 @pytest.mark.parametrize("name, value", [("WPNAV_SPEED", -1000.0), ("WPNAV_ACCEL", -500.0),
                                          ("SIM_WIND_SPD", 1e9), ("SIM_GPS_NOISE", 1e9)])
-def test_a_refused_set_param_fails_at_once_with_the_vehicles_reason(free_ports, name, value) -> None:  # noqa: ANN001
+def test_a_refused_set_param_fails_at_once_with_the_vehicles_reason(free_ports, name, value) -> None:
     show = line_show(1)
     base = free_ports(1)
     with SitlThread(_homes(show), base, SPEEDUP) as sim, Fleet([("127.0.0.1", base)], config=FAST_LINKS) as fleet:
@@ -101,7 +101,7 @@ def test_a_refused_set_param_fails_at_once_with_the_vehicles_reason(free_ports, 
         assert sim.call(lambda w: w.failed) == {}
 
 
-def test_fly_set_param_refused_exits_1_with_one_line(free_ports, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_fly_set_param_refused_exits_1_with_one_line(free_ports, tmp_path, capsys) -> None:
     from clipswarm.cli import main
     from shows.io import write_show
 
@@ -119,7 +119,7 @@ def test_fly_set_param_refused_exits_1_with_one_line(free_ports, tmp_path, capsy
                        "(Param denied WPNAV_SPEED: range 10..2000 cm/s)"), err
 
 
-def test_a_fleet_that_dies_mid_show_ends_the_flight_not_flown(free_ports, tmp_path) -> None:  # noqa: ANN001
+def test_a_fleet_that_dies_mid_show_ends_the_flight_not_flown(free_ports, tmp_path) -> None:
     """fly --clock vehicle against a fleet that stops: the show clock stands still; the flight ends."""
     show = line_show(2)
     base = free_ports(2)
@@ -144,12 +144,12 @@ def test_a_fleet_that_dies_mid_show_ends_the_flight_not_flown(free_ports, tmp_pa
     assert len(ev) == 1 and "2 vehicle(s) not landed: [1, 2]" in ev[0]["text"]
 
 
-def test_every_vehicle_leaving_the_show_by_failsafe_is_not_flown(free_ports) -> None:  # noqa: ANN001
+def test_every_vehicle_leaving_the_show_by_failsafe_is_not_flown(free_ports) -> None:
     """The mid-show lockout's outcome: every vehicle lands on its own failsafe; landed, but not flown."""
     show = line_show(2)
     state = {"done": False}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 8.0 and not state["done"]:
             state["done"] = True
             sim.call(lambda w: w.inject(Fault("link_loss", duration_s=8.0)))  # every vehicle
@@ -172,7 +172,7 @@ def _pids_with(text: str) -> list[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
-def test_kill_9_of_rehearse_leaves_no_fleet_behind(free_ports, tmp_path) -> None:  # noqa: ANN001
+def test_kill_9_of_rehearse_leaves_no_fleet_behind(free_ports, tmp_path) -> None:
     from shows.io import write_show
 
     path = tmp_path / "s.json"

@@ -24,11 +24,11 @@ SPEEDUP = 5.0
 FAST_LINKS = LinkConfig(ack_timeout_s=0.3, retries=2)
 
 
-def _homes(show, offset_ne=(0.0, 0.0)):  # noqa: ANN001, ANN202
+def _homes(show, offset_ne=(0.0, 0.0)):
     return [(d.home_m[1] + offset_ne[0], d.home_m[0] + offset_ne[1]) for d in show.drones]
 
 
-def _fly(show, base, tmp_path=None, key=None, on_tick=None, on_flight=None, sim_kw=None, **cfg):  # noqa: ANN001, ANN202
+def _fly(show, base, tmp_path=None, key=None, on_tick=None, on_flight=None, sim_kw=None, **cfg):
     """Fly ``show`` against SITL vehicles at its homes; on_tick(t, sim, flight) runs every tick."""
     holder = {}
     flight_cfg = FlightConfig(speedup=SPEEDUP, clock="vehicle", **cfg)
@@ -42,7 +42,7 @@ def _fly(show, base, tmp_path=None, key=None, on_tick=None, on_flight=None, sim_
     return out.report, final
 
 
-def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: ANN001
+def test_links_telemetry_commands_and_rejections(free_ports) -> None:
     show = line_show(2)
     base = free_ports(2)
     with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)],
@@ -61,7 +61,7 @@ def test_links_telemetry_commands_and_rejections(free_ports) -> None:  # noqa: A
         assert fleet.wait(lambda: all(lk.state.mode_name == "GUIDED" for lk in fleet.links), 5.0)
 
 
-def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:  # noqa: ANN001
+def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:
     show = line_show(3)
     base = free_ports(3)
     lossy = dataclasses.replace(FAST_LINKS, retries=20, ack_timeout_s=0.1)
@@ -76,7 +76,7 @@ def test_commands_get_through_packet_loss_by_retrying(free_ports) -> None:  # no
         assert sim.call(lambda w: sum(ep.counters.link_dropped for ep in w.endpoints.values())) > 0
 
 
-def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa: ANN001
+def test_command_timeout_names_vehicle_and_command(free_ports) -> None:
     base = free_ports(2)
     with Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
         res = fleet.run_commands([(2, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))])
@@ -85,7 +85,7 @@ def test_command_timeout_names_vehicle_and_command(free_ports) -> None:  # noqa:
     assert str(err) == "vehicle sysid 2: arm not acknowledged after 3 attempts (0.3 s each)"
 
 
-def test_preflight_refusals(free_ports) -> None:  # noqa: ANN001
+def test_preflight_refusals(free_ports) -> None:
     show = line_show(3)
     base = free_ports(3)
     # vehicle 3 stands 5 m from its show home; vehicles 1 and 2 fail its pre-arm checks (battery below minimum)
@@ -108,7 +108,7 @@ def test_preflight_refusals(free_ports) -> None:  # noqa: ANN001
     assert "pre-flight refused: 3 of 3" in pre.summary()
 
 
-def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path) -> None:  # noqa: ANN001
+def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path) -> None:
     show = line_show(2)
     base = free_ports(2)
     with SitlThread(_homes(show)[:1], base, SPEEDUP):
@@ -124,7 +124,7 @@ def test_preflight_refuses_missing_vehicle_and_low_battery(free_ports, tmp_path)
     assert saved["landed"] is False and "refused" in saved["refused"]
 
 
-def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN001
+def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:
     show = line_show(3)
     report, final = _fly(show, free_ports(3), tmp_path)
     assert report["landed"] is True and report["flown"] is True and not report["aborted"]
@@ -141,11 +141,11 @@ def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:  # noqa: ANN
     assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
 
 
-def test_lost_link_is_avoided_and_lands_on_its_own(free_ports) -> None:  # noqa: ANN001
+def test_lost_link_is_avoided_and_lands_on_its_own(free_ports) -> None:
     show = line_show(3)
     state = {"done": False}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 8.0 and not state["done"]:
             state["done"] = True
             sim.call(lambda w: w.inject(Fault("link_loss", sysid=2, duration_s=8.0)))
@@ -159,12 +159,12 @@ def test_lost_link_is_avoided_and_lands_on_its_own(free_ports) -> None:  # noqa:
     assert report["closest_pair"]["distance_m"] > 2.0
 
 
-def test_drift_flag_and_bubble_fence(free_ports) -> None:  # noqa: ANN001
+def test_drift_flag_and_bubble_fence(free_ports) -> None:
     """GPS glitches: vehicle 3's estimate jumps 5 m (flagged, flies on), vehicle 1's 12 m (sent to land)."""
     show = line_show(3, spacing_m=6.0)
     state = {"done": False}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 8.0 and not state["done"]:
             state["done"] = True
             sim.call(lambda w: w.inject(Fault("gps_glitch", sysid=1, duration_s=30.0, offset_m=(12.0, 0.0, 0.0))))
@@ -183,10 +183,10 @@ def test_drift_flag_and_bubble_fence(free_ports) -> None:  # noqa: ANN001
     assert fence_t < 12.0 and landed_t[1] < landed_t[3] - 2.0 and landed_t[3] > 22.0
 
 
-def test_abort_lands_everyone_separated(free_ports) -> None:  # noqa: ANN001
+def test_abort_lands_everyone_separated(free_ports) -> None:
     show = line_show(3)
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 9.0 and not flight.record.aborted:
             flight.request_abort("test abort")
 
@@ -201,7 +201,7 @@ def test_abort_lands_everyone_separated(free_ports) -> None:  # noqa: ANN001
     assert len(landed) == 3 and sorted(landed)[1] < show.duration_s + 2.0, landed
 
 
-def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # noqa: ANN001
+def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:
     show = line_show(1)
     base = free_ports(1)
     key = bytes(range(32))
@@ -223,7 +223,7 @@ def test_signing_rogue_unsigned_sender_cannot_command(free_ports) -> None:  # no
 
 
 @pytest.mark.parametrize("orca_on", [True, pytest.param(False, marks=pytest.mark.slow)], ids=["orca", "control"])
-def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bool) -> None:  # noqa: ANN001
+def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bool) -> None:
     """B loses its link at 6 s and stays at the spot A is planned to fly into at 15 s: A must go around.
 
     The control run (``-m slow``) flies the same with ORCA effectively off (radius 0.01 m, no obstacle
@@ -235,7 +235,7 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bo
     show = crossing_show()
     state = {"lost": False, "min_true_m": np.inf}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 6.0 and not state["lost"]:
             state["lost"] = True
             sim.call(lambda w: w.inject(Fault("link_loss", sysid=1, duration_s=20.0)))
@@ -255,7 +255,7 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bo
         assert state["min_true_m"] < 2.0, state
 
 
-def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None:  # noqa: ANN001
+def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None:
     show = line_show(2)  # descends at up to 1.8 m/s, envelope 2 m/s; ArduPilot's WPNAV_SPEED_DN default is 1.5 m/s
     base = free_ports(2)
     with SitlThread(_homes(show), base, SPEEDUP) as sim, \
@@ -276,12 +276,12 @@ def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None: 
         assert fleet.set_param("NO_SUCH_PARAM", 1.0) == [1, 2]
 
 
-def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports) -> None:  # noqa: ANN001
+def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports) -> None:
     show = line_show(2)
     base = free_ports(2)
     with SitlThread(_homes(show), base, SPEEDUP) as sim, \
             Fleet([("127.0.0.1", base), ("127.0.0.1", base + 1)], config=FAST_LINKS) as fleet:
-        def stubborn(w) -> None:  # noqa: ANN001 - vehicle 2's firmware keeps its value and says so
+        def stubborn(w) -> None:
             h = w.endpoints[2].handlers
             h._table["PARAM_SET"] = lambda m: h._send_param(h.names.index("WPNAV_SPEED_DN")) or True
 
@@ -294,11 +294,11 @@ def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports
     assert [(s, k) for s, k, _ in pre.events] == [(1, "param_set")]
 
 
-def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> None:  # noqa: ANN001
+def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> None:
     show = line_show(3, spacing_m=6.0)
     state = {"done": False}
 
-    def tick(t, sim, flight):  # noqa: ANN001
+    def tick(t, sim, flight):
         if t >= 8.0 and not state["done"]:
             state["done"] = True
             sim.call(lambda w: w.inject(Fault("motor", sysid=3, motor=0, duration_s=0.0)))

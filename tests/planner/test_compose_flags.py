@@ -96,7 +96,7 @@ def test_failed_plan_leaves_every_earlier_output(tiny_scorer_spec: str, tmp_path
     for p in (out, png, rrd):
         p.write_bytes(b"earlier " + p.name.encode())
 
-    def broken(show):  # noqa: ANN001, ANN202
+    def broken(show):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(storyboard, "storyboard_png", broken)

@@ -330,7 +330,7 @@ def test_csv_export_killed_midway_leaves_the_old_folder(tmp_path: Path, monkeypa
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     calls = []
 
-    def dies_at_drone_3(show, drone, dt_s=csvexport.CSV_DT_S):  # noqa: ANN001, ANN202
+    def dies_at_drone_3(show, drone, dt_s=csvexport.CSV_DT_S):
         calls.append(drone.id)
         if drone.id == 2:
             raise KeyboardInterrupt  # as a Ctrl-C (or the process dying) at drone 3 would
