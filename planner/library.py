@@ -43,13 +43,45 @@ def load_library(path: Path = LIBRARY_PATH) -> tuple[np.ndarray, tuple[str, ...]
                            "`python -m planner.training.library` or search with --library 0") from exc
 
 
+#: Closing radius (unit square) and tries of :func:`simple_formation`'s repair.
+REPAIR_RADIUS = 0.004
+REPAIR_TRIES = 4
+
+
+def simple_formation(outline: np.ndarray, m: int) -> np.ndarray | None:
+    """``m`` robots evenly on ``outline`` whose polygon, in order, does not cross itself: (m, 2), or
+    ``None``. Where the plain resampling crosses (a part thinner than the robots' spacing), the
+    polygon is closed morphologically (a small buffer out and in, the largest part kept) and
+    resampled again, a few times."""
+    from shapely.geometry import Polygon
+
+    from planner.alpha import is_simple_ring
+
+    ring = resample_closed(outline, m, start=0)
+    for _ in range(REPAIR_TRIES):
+        if is_simple_ring(ring):
+            return ring
+        shape = Polygon(ring).buffer(REPAIR_RADIUS).buffer(-REPAIR_RADIUS)
+        if shape.geom_type == "MultiPolygon":
+            shape = max(shape.geoms, key=lambda g: g.area)
+        if shape.is_empty or shape.geom_type != "Polygon":
+            return None
+        ring = resample_closed(np.asarray(shape.exterior.coords)[:-1], m, start=0)
+    return ring if is_simple_ring(ring) else None
+
+
 @lru_cache(maxsize=8)
 def _formations(path: str, mtime_ns: int, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
     from planner.alpha import ORDERED, alpha_limit
 
     outlines, _ = _load(path, mtime_ns)
     pts = np.stack([resample_closed(o, m, start=0) for o in outlines])
-    alphas = np.full(len(pts), ORDERED) if ordered else np.array([alpha_limit(p) for p in pts])
+    if not ordered:
+        alphas = np.array([alpha_limit(p) for p in pts])
+    else:  # an outline whose m-robot polygon crosses itself for good (thin parts) is drawn at its alpha_f
+        simple = [simple_formation(o, m) for o in outlines]
+        pts = np.stack([p if q is None else q for p, q in zip(pts, simple, strict=True)])
+        alphas = np.array([ORDERED if q is not None else alpha_limit(p) for p, q in zip(pts, simple, strict=True)])
     pts.setflags(write=False)
     alphas.setflags(write=False)
     return pts, alphas
@@ -58,7 +90,8 @@ def _formations(path: str, mtime_ns: int, m: int, ordered: bool) -> tuple[np.nda
 def library_formations(m: int, path: Path = LIBRARY_PATH, ordered: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Every outline as a formation of ``m`` robots evenly on it, with the α that draws it: points
     (K, m, 2) and alphas (K,). ``ordered``: drawn as the outline itself (α = ``planner.alpha.ORDERED``,
-    the robots in order); otherwise as its α-shape at α_f. Read-only views of a cache: copy before changing."""
+    the robots in order) where that polygon is simple; otherwise as its α-shape at α_f. Read-only views
+    of a cache: copy before changing."""
     load_library(path)  # one clear error for a missing file
     return _formations(str(path), path.stat().st_mtime_ns, m, ordered)
 

@@ -238,7 +238,10 @@ def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int
         k = int(np.argmax(objective(points, alphas)))
         source, owner = "clip", load_library()[1][k]
     images, _ = render_contours(points[k : k + 1], alphas[k : k + 1], rgb, scorer.image_size)
-    return Anchor(points[k].copy(), float(alphas[k]), shape_masks(images)[0], source, owner)
+    mask = shape_masks(images)[0]
+    if not mask.any():  # cannot happen for a library outline (it has an area); never anchor on nothing
+        return None
+    return Anchor(points[k].copy(), float(alphas[k]), mask, source, owner)
 
 
 def evenly_on_contour(formation: np.ndarray, alpha: float, m: int) -> np.ndarray:

@@ -137,3 +137,27 @@ def test_a_traversing_word_stays_inside_the_shape_cache(tmp_path: Path) -> None:
     assert main(args) == 0
     written = [p for p in tmp_path.rglob("*escape*")]
     assert written and all(cache in p.parents for p in written)
+
+
+def test_ordered_library_formations_never_cross_themselves() -> None:
+    from planner.alpha import ORDERED, is_simple_ring
+    from planner.library import library_formations
+
+    points, alphas = library_formations(30, ordered=True)
+    ordered = alphas == ORDERED
+    assert ordered.mean() > 0.85  # the rest (parts thinner than the spacing) are drawn at their alpha_f
+    assert all(is_simple_ring(p) for p in points[ordered])
+    assert (alphas[~ordered] > 0).all()
+
+
+def test_a_thin_outline_is_repaired_into_a_simple_polygon() -> None:
+    from planner.alpha import is_simple_ring
+    from planner.contour import resample_closed
+    from planner.library import simple_formation
+
+    # a bar with a hair-thin spike: 12 robots evenly on it cross over the spike
+    outline = np.array([[0.1, 0.4], [0.45, 0.4], [0.5, 0.95], [0.5005, 0.4], [0.9, 0.4], [0.9, 0.6], [0.1, 0.6]])
+    dense = resample_closed(outline, 200, start=0)
+    assert not is_simple_ring(resample_closed(dense, 12, start=0))
+    fixed = simple_formation(dense, 12)
+    assert fixed is not None and fixed.shape == (12, 2) and is_simple_ring(fixed)
