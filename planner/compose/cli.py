@@ -60,7 +60,11 @@ def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:20]
 
 
-def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
+def _shapes(args: argparse.Namespace, words: list[str], recorder, search_m: int | None = None) -> list:
+    """One ShapeResult per word (cached or searched); the search runs on ``search_m`` robots (default
+    ``--drones``): the paper's M where the fill places the drones."""
+    from dataclasses import replace
+
     from tqdm import tqdm
 
     from planner.cli import log_cached_search, search_progress
@@ -78,6 +82,9 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder) -> list:
     from planner.vocabulary import oov_warning
 
     cfg = search_config_from_args(args)
+    if search_m is not None and search_m != cfg.drones:
+        cfg = replace(cfg, drones=search_m)
+        cfg.validate()
     cache = args.cache.expanduser()
     for word in words:  # every warning before the first search starts
         warning = oov_warning(normalise_word(word), args.scorer)
@@ -170,6 +177,7 @@ def _run_plan(args: argparse.Namespace, words: list[str], compose_cfg: ComposeCo
     from shows.review import ShowRecorder
 
     from .compose import FormationInput, compose_show
+    from .fill import search_drones
     from .storyboard import storyboard_png
 
     png = args.out.with_suffix(".png")
@@ -177,13 +185,13 @@ def _run_plan(args: argparse.Namespace, words: list[str], compose_cfg: ComposeCo
         rrd = out.reserve(args.rerun) if args.rerun else None
         recorder = ShowRecorder.to_file(str(rrd), "clipswarm-plan") if rrd else None
         try:
-            results = _shapes(args, words, recorder)
+            results = _shapes(args, words, recorder, search_drones(args.drones, compose_cfg))
             formations = [FormationInput(word=r.word, points=r.points, colour=r.colour,
                                          colour_rgb=tuple(r.colour_rgb), prompt=r.prompt, scorer=r.scorer,
                                          score=r.score) for r in results]
             meta = {"words": words, "seed": args.seed, "scorer_spec": args.scorer,
                     "search": results[0].settings if results else {}}
-            outcome = compose_show(formations, len(results[0].points), compose_cfg,
+            outcome = compose_show(formations, args.drones, compose_cfg,
                                    title=args.title or ", ".join(words), meta=meta)
             out.write(args.out, show_text(outcome.show).encode("utf-8"))
             out.write(png, storyboard_png(outcome.show))

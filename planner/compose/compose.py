@@ -15,8 +15,10 @@ from shows.safety import CheckConfig, SafetyReport, check_show
 
 from .config import TRANSITION_METHODS, ComposeConfig
 from .errors import ComposeError, ComposeInputError
+from .fill import Filled, check_frame, fill_for, place_solid
 from .geometry import auto_size_m, ground_grid, place_formation, takeoff_slots
 from .motion import Track, add_move, hold_all, move_knots
+from .synthetic import resample_closed
 from .transitions import apply_transition, plan_transition
 
 
@@ -89,9 +91,33 @@ def _validate(formations: Sequence[FormationInput], n: int, cfg: ComposeConfig) 
         raise ComposeInputError(f"grid spacing {cfg.grid_spacing_m:g} m is below the min distance {cfg.safety.min_distance_m:g} m")
     if cfg.takeoff_altitude_m < cfg.safety.min_nav_altitude_m:
         raise ComposeInputError("takeoff altitude must be at least the min navigation altitude")
+    searched_as_contour = cfg.fill == "contour" or (cfg.fill == "auto" and n <= cfg.fill_search_drones)
     for f in formations:
-        if np.asarray(f.points).shape != (n, 2):
-            raise ComposeInputError(f"formation {f.word!r} has {np.asarray(f.points).shape} points; expected ({n}, 2)")
+        shape = np.asarray(f.points).shape
+        if searched_as_contour and shape != (n, 2):
+            raise ComposeInputError(f"formation {f.word!r} has {shape} points; expected ({n}, 2)")
+        if len(shape) != 2 or shape[1] != 2 or shape[0] < 3:
+            raise ComposeInputError(f"formation {f.word!r} has {shape} points; expected (M >= 3, 2)")
+
+
+def _place_all(formations: Sequence[FormationInput], n: int, cfg: ComposeConfig) -> tuple[list[Filled], float]:
+    """Place every formation (contour or solid, see :func:`~planner.compose.fill.fill_for`); contours
+    share one size (so consecutive points are a formation spacing apart in all of them). Returns the
+    placements and the contours' size (the largest solid size where there is no contour)."""
+    pts = [np.asarray(f.points, dtype=np.float64) for f in formations]
+    kinds = [fill_for(p, n, cfg) for p in pts]
+    contours = {k: (p if len(p) == n else resample_closed(p, n)) for k, p in enumerate(pts) if kinds[k] == "contour"}
+    size_m = auto_size_m(list(contours.values()), cfg) if contours else 0.0
+    placed: list[Filled] = []
+    for k, f in enumerate(formations):
+        if kinds[k] == "contour":
+            goals, n_layers = place_formation(contours[k], size_m, cfg)
+            step = float(np.linalg.norm(np.roll(contours[k], -1, axis=0) - contours[k], axis=1).mean()) * size_m
+            placed.append(Filled(goals, contours[k], "contour", size_m, n_layers, step))
+        else:
+            placed.append(place_solid(pts[k], n, cfg))
+        check_frame(placed[-1].goals_m, f.word, cfg)
+    return placed, size_m or max(p.size_m for p in placed)
 
 
 def _path_stats(starts: np.ndarray, goals: np.ndarray, tracks: list[Track], t0: float, t1: float) -> tuple[float, float]:
@@ -145,8 +171,7 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
     tic = time.perf_counter()
     homes, parity = ground_grid(n_drones, cfg.grid_spacing_m)
     slots = takeoff_slots(homes, parity, cfg)
-    size_m = auto_size_m([np.asarray(f.points, dtype=np.float64) for f in formations], cfg)
-    placed = [place_formation(f.points, size_m, cfg) for f in formations]
+    placed, size_m = _place_all(formations, n_drones, cfg)
     stage["placement_s"] = time.perf_counter() - tic
     stage["assignment_s"] = stage["transitions_s"] = 0.0
 
@@ -162,8 +187,9 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
     pos = slots.copy()
     shown: list[Formation] = []
     stats: list[TransitionStats] = []
-    for f, (goals, n_layers) in zip(formations, placed, strict=True):
-        t, perm, rec = _transition(tracks, pos, goals, t, cfg, f.word, n_layers, path_stats, stage)
+    for f, fp in zip(formations, placed, strict=True):
+        goals = fp.goals_m
+        t, perm, rec = _transition(tracks, pos, goals, t, cfg, f.word, fp.layers, path_stats, stage)
         stats.append(rec)
         rgb = _rgb(f.colour_rgb)
         light_keys.append((t, rgb, True))
@@ -173,7 +199,7 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
         light_keys.append((t, rgb, False))
         pos = goals[perm]
         shown.append(Formation(word=f.word, prompt=f.prompt, colour=f.colour, colour_rgb=rgb, scorer=f.scorer,
-                               score=float(f.score), contour=np.asarray(f.points, dtype=np.float64),
+                               score=float(f.score), contour=fp.picture,
                                t_start_s=arrive, t_end_s=t))
     # landing: back over the grid (any free slot, Hungarian), then straight down
     landing_start = t
@@ -200,6 +226,9 @@ def compose_show(formations: Sequence[FormationInput], n_drones: int, cfg: Compo
         "audience_position_m": [0.0, -cfg.audience_distance_m, 1.7],
         "segments_s": {"takeoff": [0.0, takeoff_end], "show": [takeoff_end, landing_start], "landing": [landing_start, t]},
         "transitions": [s.to_meta() for s in stats],
+        "fill": [{"word": f.word, "fill": fp.fill, "size_m": fp.size_m, "width_m": float(np.ptp(fp.goals_m[:, 0])),
+                  "height_m": float(np.ptp(fp.goals_m[:, 2])), "layers": fp.layers, "step_m": fp.step_m}
+                 for f, fp in zip(formations, placed, strict=True)],
     })
     show = Show(drones=drones, formations=tuple(shown), safety=env, title=title, meta=show_meta)
     tic = time.perf_counter()

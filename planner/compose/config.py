@@ -8,10 +8,12 @@ from shows.errors import SettingError
 from shows.flags import bounded, field_docs, one_of, validate
 from shows.model import SafetyEnvelope
 
-__all__ = ["TRANSITION_METHODS", "ComposeConfig", "field_docs"]
+__all__ = ["FILL_MODES", "TRANSITION_METHODS", "ComposeConfig", "field_docs"]
 
 #: Transition planners, tried in this order by "auto" (straight, then stagger, then orca).
 TRANSITION_METHODS = ("auto", "straight", "stagger", "orca")  # stagger includes the detour
+#: How the drones take a formation's shape (see :mod:`planner.compose.fill`).
+FILL_MODES = ("auto", "contour", "solid")
 
 
 @dataclass(frozen=True)
@@ -23,9 +25,23 @@ class ComposeConfig:
     bottom_altitude_m: float = bounded(15.0, ge=0, le=10_000, unit="m")
     """Altitude of the bottom edge of the formation's unit square."""
     size_m: float = bounded(0.0, ge=1, le=10_000, unit="m", zero="auto")
-    """Side of the formation's unit square in metres; 0: auto (from drone count, capped by max_size_m)."""
+    """Side of the formation's unit square in metres; 0: auto (contour: consecutive drones a formation
+    spacing apart, capped by max_size_m; solid: the size at which the fill needs no depth layers,
+    capped by the frame)."""
     max_size_m: float = bounded(100.0, ge=1, le=10_000, unit="m")
-    """Largest auto size; denser formations are split into depth layers instead of growing."""
+    """Largest auto size of a contour; denser contours are split into depth layers instead of growing."""
+    fill: str = one_of("auto", FILL_MODES)
+    """How the drones take the shape: contour (the paper: evenly along the outline), solid (outline plus
+    interior on an even lattice, depth layers where the picture is denser than the formation spacing),
+    auto (contour up to fill_search_drones drones, and above that wherever the contour alone holds every
+    drone a formation spacing apart within max_size_m; solid otherwise)."""
+    fill_search_drones: int = bounded(30, ge=3, le=10_000)
+    """M of the formation search when the fill places the drones (solid, or auto above M drones): the
+    search picks the shape on M robots, so its cost does not grow with the fleet."""
+    frame_width_m: float = bounded(150.0, ge=1, le=10_000, unit="m")
+    """Width of the frame every formation must fit in (as the audience sees it)."""
+    frame_height_m: float = bounded(150.0, ge=1, le=10_000, unit="m")
+    """Height of the frame every formation must fit in; the top also stays below 0.9 x the ceiling."""
     spacing_m: float = bounded(0.0, gt=0, le=1_000, unit="m", zero="auto")
     """Minimum distance between formation points; 0: min distance x sqrt(2) x 1.1 (collision-free straight
     transitions between such sets, CAPT)."""
