@@ -60,29 +60,42 @@ def check_main(argv: Sequence[str] | None = None) -> int:
 
 
 def export_main(argv: Sequence[str] | None = None) -> int:
-    """Export a show file to a Skybrush .skyc or a folder of per-drone DSS CSVs (all or nothing)."""
-    p = FlagParser(prog="clipswarm export", description="Export a show to Skybrush .skyc or DSS CSV.")
+    """Export a show file to a Skybrush .skyc, or a folder of per-drone CSVs in Skybrush Studio's or
+    Drone Show Software's layout (all or nothing)."""
+    from .csvexport import SKYBRUSH_CSV_FPS
+
+    p = FlagParser(prog="clipswarm export", description="Export a show to Skybrush .skyc, Skybrush Studio CSV or "
+                   "Drone Show Software (DSS) processed CSV.")
     p.add_argument("show", type=path_arg, help="show file (JSON)")
-    p.add_argument("--to", choices=("skyc", "csv"), required=True, help="skyc: one .skyc file; csv: one CSV per drone")
-    p.add_argument("--out", type=path_arg, required=True, help="output .skyc file (skyc) or folder (csv); a folder "
-                   "is replaced as a whole and must hold nothing but Drone <n>.csv files")
+    p.add_argument("--to", choices=("skyc", "skybrush-csv", "dss", "csv"), required=True,
+                   help="skyc: one .skyc file; skybrush-csv: one Skybrush Studio CSV per drone (what DSS's import "
+                   "and other tools read); dss: one DSS processed CSV per drone at 20 Hz (csv: the same as dss)")
+    p.add_argument("--out", type=path_arg, required=True, help="output .skyc file (skyc) or folder (the CSVs); a "
+                   "folder is replaced as a whole and must hold nothing but Drone <n>.csv files")
+    p.add_argument("--fps", type=_fps_arg, default=SKYBRUSH_CSV_FPS, help="samples per second of the skybrush-csv "
+                   "export, > 0 and <= 100 (default: %(default)s; Skybrush Studio's own default is 4)")
     args = p.parse_args(argv)
-    from .csvexport import write_csv_dir
+    from .csvexport import write_csv_dir, write_skybrush_csv_dir
     from .io import check_output_path, read_show, write_atomic
-    from .skyc import skyc_bytes
+    from .skyc import skyc_bytes, skyc_warnings
 
     try:
         show = read_show(args.show)
-        check_output_path(args.out, "--out", folder=args.to == "csv")
+        check_output_path(args.out, "--out", folder=args.to != "skyc")
     except ShowError as exc:
         return _fail("clipswarm export", exc, 2)
     try:
         if args.to == "skyc":
             write_atomic(args.out, skyc_bytes(show))
+            for warning in skyc_warnings(show):
+                print(f"clipswarm export: warning: {warning}", file=sys.stderr)
             print(f"wrote {args.out} ({show.drone_count} drones, {show.duration_s:.1f} s)")
+        elif args.to == "skybrush-csv":
+            paths = write_skybrush_csv_dir(show, args.out, args.fps)
+            print(f"wrote {len(paths)} Skybrush CSV files into {args.out}")
         else:
             paths = write_csv_dir(show, args.out)
-            print(f"wrote {len(paths)} CSV files into {args.out}")
+            print(f"wrote {len(paths)} DSS CSV files into {args.out}")
     except OutputError as exc:
         return _fail("clipswarm export", exc, 2 if isinstance(exc, OutputPathError) else 1)
     except ShowError as exc:
@@ -90,6 +103,18 @@ def export_main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         return _fail("clipswarm export", f"cannot write {args.out}: {exc.strerror or exc}", 1)
     return 0
+
+
+def _fps_arg(text: str) -> float:
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (0 < value <= 100):
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= 100 per s, got {text!r}")
+    return value
 
 
 def review_main(argv: Sequence[str] | None = None) -> int:

@@ -131,6 +131,7 @@ def skyc_show_json(show: Show) -> dict[str, Any]:
             "settings": {
                 "name": f"Drone {d.id + 1}",
                 "home": [float(x) for x in d.home_m],
+                "landAt": [float(x) for x in d.trajectory.pos_m[-1]],
                 "trajectory": {"version": 1, "points": trajectory_points(d), "takeoffTime": 0.0},
                 "lights": {"version": 1, "data": base64.b64encode(encode_light_program(d.lights)).decode("ascii")},
             },
@@ -141,12 +142,15 @@ def skyc_show_json(show: Show) -> dict[str, Any]:
         meta["segments"] = {k: list(v) for k, v in segments.items()}
     environment: dict[str, Any] = {"type": "outdoor"}
     fr = show.frame
-    if fr.origin_lat_deg is not None:
+    # orientation: the compass bearing of the X axis (ours points right of the audience, heading + 90)
+    location: dict[str, Any] = {"orientation": round((fr.heading_deg + 90.0) % 360.0, 3)}
+    if fr.origin_lat_deg is not None and fr.origin_lon_deg is not None:
         # as Skybrush Studio writes it: [lat x 1e7, lon x 1e7, AMSL in mm], integers
         origin = [int(round(fr.origin_lat_deg * 1e7)), int(round(fr.origin_lon_deg * 1e7))]
         if fr.origin_alt_m is not None:
             origin.append(int(round(fr.origin_alt_m * 1e3)))
-        environment["location"] = {"origin": origin, "orientation": round((fr.heading_deg + 90.0) % 360.0, 3)}
+        location = {"origin": origin, **location}
+    environment["location"] = location
     return {
         "version": 1,
         "meta": meta,
@@ -165,6 +169,15 @@ def skyc_show_json(show: Show) -> dict[str, Any]:
         },
         "swarm": {"drones": drones},
     }
+
+
+def skyc_warnings(show: Show) -> list[str]:
+    """What an operator must know before flying the .skyc of a show (one line each)."""
+    if show.frame.origin_lat_deg is None:
+        return ["the show has no geodetic origin: the .skyc has its orientation "
+                f"({(show.frame.heading_deg + 90.0) % 360.0:g} deg, the bearing of X) but no location; "
+                "set the show's origin in Skybrush Live before flying"]
+    return []
 
 
 def skyc_bytes(show: Show) -> bytes:

@@ -83,23 +83,31 @@ def test_light_bytecode_layout() -> None:
         decode_light_program(bytes([0x0C, 3]))
 
 
-def test_csv_matches_the_show(tmp_path: Path) -> None:
+def test_dss_csv_matches_the_show(tmp_path: Path) -> None:
+    """Read back as DSS reads its processed files (csv.DictReader by column name), NED with true north:
+    the golden show's frame is turned 15 degrees, so east/north are the show's x/y rotated."""
     show = golden_show()
+    assert show.frame.heading_deg == 15.0
     paths = write_csv_dir(show, tmp_path)
     assert [p.name for p in paths] == ["Drone 1.csv", "Drone 2.csv", "Drone 3.csv"]
+    h = np.radians(show.frame.heading_deg)
     for d, path in zip(show.drones, paths, strict=True):
         with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-        assert tuple(rows[0]) == CSV_COLUMNS
-        data = np.array(rows[1:], dtype=np.float64)
-        t = data[:, 0]
-        np.testing.assert_allclose(np.diff(t), 0.05, atol=1e-9)
-        assert t[-1] == pytest.approx(show.duration_s)
+            reader = csv.DictReader(fh)
+            assert tuple(reader.fieldnames or ()) == CSV_COLUMNS
+            rows = list(reader)
+        t = np.array([float(r["t"]) for r in rows])
+        np.testing.assert_allclose(np.diff(t)[:-1], 0.05, atol=1e-9)
+        assert t[-1] == pytest.approx(show.duration_s, abs=5e-4)  # the final sample is the end itself
         pos, vel, acc = d.trajectory.sample(t)
-        ned = lambda a: np.stack([a[:, 1], a[:, 0], -a[:, 2]], axis=1)  # noqa: E731
-        np.testing.assert_allclose(data[:, 1:4], ned(pos), atol=1e-4)
-        np.testing.assert_allclose(data[:, 4:7], ned(vel), atol=1e-4)
-        np.testing.assert_allclose(data[:, 7:10], ned(acc), atol=1e-4)
-        np.testing.assert_allclose(data[:, 12:15], d.lights.sample(t), atol=0.5 + 1e-6)  # rounded to ints
-        modes = data[:, 11].astype(int)
-        assert modes[0] == 0 and 10 in modes and 70 in modes and 90 in modes
+        for cols, vec in ((("px", "py", "pz"), pos), (("vx", "vy", "vz"), vel), (("ax", "ay", "az"), acc)):
+            got = np.array([[float(r[c]) for c in cols] for r in rows])
+            # show frame -> true east/north: +y lies at bearing h, so (x + iy) turns clockwise by h
+            true = (vec[:, 0] + 1j * vec[:, 1]) * np.exp(-1j * h)
+            np.testing.assert_allclose(got, np.stack([true.imag, true.real, -vec[:, 2]], axis=1), atol=1e-4)
+        rgb = np.array([[int(r[c]) for c in ("ledr", "ledg", "ledb")] for r in rows])
+        np.testing.assert_allclose(rgb, d.lights.sample(t), atol=0.5 + 1e-6)
+        modes = [int(r["mode"]) for r in rows]
+        # DSS TrajectoryState: 10 initial climb, 70 maneuvering, 90 returning home, 100 landing; in that order
+        assert modes[0] == 10 and modes[-1] == 100 and set(modes) <= {10, 70, 90, 100}
+        assert modes == sorted(modes)
