@@ -165,7 +165,7 @@ def fly_main(argv: list[str]) -> int:
                                 "GUIDED, arm, takeoff, ORCA-corrected setpoints and LED colours, landing.")
     _common(p)
     p.add_argument("--fleet", action="append", required=True,
-                   help="vehicles: udpout:HOST:PORT[+N] (N ports from the base; sysid = order + 1); repeatable")
+                   help="vehicles: KIND:HOST:PORT[+N], KIND udpout, udpin, tcp or tcpin as pymavlink names them (N ports from the base; sysid = order + 1), e.g. udpin:127.0.0.1:14550+3 for ArduPilot SITL --serial0 udpclient:127.0.0.1:14550; repeatable")
     from gcs.flightdata import FlightConfig
 
     p.add_argument("--speedup", type=float, default=FlightConfig.speedup,

@@ -105,7 +105,7 @@ class Flight:
         cfg, mono = self.cfg, self._mono
         self._prepare()
         first = np.nanmin(self.tl.liftoff_s) if np.isfinite(self.tl.liftoff_s).any() else 0.0
-        self.clock.start(float(first) - cfg.start_lead_s)
+        self.clock.start(float(first) - cfg.takeoff_lead_s - cfg.start_lead_s)
         period_wall = self.dt_show_s / cfg.speedup
         next_wall = mono()
         last_progress = -math.inf

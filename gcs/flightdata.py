@@ -46,7 +46,9 @@ class FlightConfig:
     landing_alt_m: float = bounded(2.5, ge=0.5, le=50, unit="m")
     """LAND is commanded when the plan crosses this altitude downwards for the last time."""
     start_lead_s: float = bounded(1.0, ge=0, le=60, unit="s")
-    """The show clock starts this long before the first liftoff."""
+    """The show clock starts this long before the first takeoff command."""
+    takeoff_lead_s: float = bounded(3.0, ge=0, le=30, unit="s")
+    """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up (ArduPilot 4.5 takes about 3 s from the takeoff ACK to leaving the ground), so it is where the plan says when setpoints take over."""
     drift_flag_m: float = bounded(3.0, gt=0, le=1000, unit="m")
     """Tracking error that raises a drift flag (Skybrush SHOW_MAX_XY_ERR)."""
     drift_land_m: float = bounded(10.0, gt=0, le=1000, unit="m")

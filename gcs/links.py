@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import re
 import selectors
-import socket
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -25,6 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import CommandError, CommandRejected, CommandSuperseded, CommandTimeout, ConfigError
 from gcs.signing import SignedMAVLink, wall_timestamp
+from gcs.transport import Transport, open_transport
 from shows.flags import bounded, validate
 
 #: ArduPilot Copter custom mode numbers
@@ -47,30 +47,50 @@ CMD_NAMES = {
 MASK_POS_VEL = 0b0000_1101_1100_0000
 
 
-_URL = re.compile(r"^udpout:([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
+_URL = re.compile(r"^(udpout|udpin|tcp|tcpin):([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
+
+#: a vehicle's address: (host, port) is ``udpout:``; (kind, host, port) any of :data:`gcs.transport.KINDS`
+Address = tuple
 
 
-def parse_fleet(specs: str | Iterable[str]) -> list[tuple[str, int]]:
-    """Fleet spec -> (host, port) per vehicle; vehicle i has system id i + 1.
+def parse_fleet(specs: str | Iterable[str]) -> list[Address]:
+    """Fleet spec -> one address per vehicle; vehicle i has system id i + 1.
 
-    ``udpout:127.0.0.1:14550+N`` means N ports from the base; several URLs may be given, comma
-    separated or as a list, in system-id order.
+    Each item is ``KIND:HOST:PORT`` or ``KIND:HOST:PORT+N`` (N ports from the base), KIND one of
+    udpout, udpin, tcp, tcpin (as pymavlink names them); several items may be given, comma separated
+    or as a list, in system-id order. ``udpout`` addresses come back as (host, port), the others as
+    (kind, host, port).
     """
     items = [s for spec in ([specs] if isinstance(specs, str) else specs) for s in spec.split(",") if s.strip()]
     if not items:
         raise ConfigError("--fleet: no vehicle given (e.g. udpout:127.0.0.1:14550+30)")
-    out: list[tuple[str, int]] = []
+    out: list[Address] = []
     for item in items:
         m = _URL.match(item.strip())
         if not m:
-            raise ConfigError(f"--fleet: {item!r} is not udpout:HOST:PORT or udpout:HOST:PORT+N")
-        host, port, count = m.group(1), int(m.group(2)), int(m.group(3) or 1)
+            raise ConfigError(f"--fleet: {item!r} is not KIND:HOST:PORT or KIND:HOST:PORT+N "
+                              "(KIND udpout, udpin, tcp or tcpin)")
+        kind, host, port, count = m.group(1), m.group(2), int(m.group(3)), int(m.group(4) or 1)
         if count < 1 or port < 1 or port + count - 1 > 65535:
             raise ConfigError(f"--fleet: {item!r} gives ports outside 1..65535 or no vehicle")
-        out += [(host, port + k) for k in range(count)]
+        out += [(host, port + k) if kind == "udpout" else (kind, host, port + k) for k in range(count)]
     if len(out) > 250:
         raise ConfigError(f"--fleet: {len(out)} vehicles; MAVLink allows at most 250 per network")
+    seen: set[Address] = set()
+    for a in out:
+        key = a if len(a) == 3 else ("udpout", *a)
+        if key[0] in ("udpin", "tcpin") and key in seen:
+            raise ConfigError(f"--fleet: {key[0]}:{key[1]}:{key[2]} given twice (one listening port per vehicle)")
+        seen.add(key)
     return out
+
+
+def address_parts(address: Address) -> tuple[str, str, int]:
+    """(kind, host, port) of an address."""
+    if len(address) == 2:
+        return "udpout", str(address[0]), int(address[1])
+    kind, host, port = address
+    return str(kind), str(host), int(port)
 
 
 class LandedState(IntEnum):
@@ -133,6 +153,15 @@ class VehicleState:
     params: dict[str, float] = field(default_factory=dict)
     #: when each parameter was last reported (wall)
     param_wall_s: dict[str, float] = field(default_factory=dict)
+    #: the EKF origin (GPS_GLOBAL_ORIGIN): where the local NED frame has its zero (None: not reported)
+    origin_lat_lon_deg: tuple[float, float] | None = None
+    origin_alt_amsl_m: float | None = None
+    #: signed frames heard while this link has no key (the vehicle signs: it ignores us)
+    signed_heard: int = 0
+    #: frames dropped for a missing or wrong signature (this link has a key)
+    bad_signature: int = 0
+    #: arrival wall times of the latest messages of each type (stream rate checks)
+    arrivals: dict[str, deque] = field(default_factory=dict)
 
     @property
     def mode_name(self) -> str:
@@ -149,17 +178,16 @@ class VehicleState:
 
 
 class Link:
-    """The MAVLink 2 link to one vehicle (system id ``sysid``) at ``udpout:host:port``."""
+    """The MAVLink 2 link to one vehicle (system id ``sysid``) over one :mod:`gcs.transport`."""
 
     def __init__(self, sysid: int, host: str, port: int, signing_key: bytes | None = None,
-                 source_system: int = 255, source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER) -> None:
+                 source_system: int = 255, source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+                 kind: str = "udpout") -> None:
         self.sysid = sysid
         self.address = (host, port)
         self.state = VehicleState(sysid)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
-        self.sock.setblocking(False)
-        self.sock.connect(self.address)
+        self.transport: Transport = open_transport(kind, host, port)
+        self.keyed = signing_key is not None
         self.mav = SignedMAVLink(self, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
         self.sent = 0
@@ -172,53 +200,62 @@ class Link:
             s.allow_unsigned_callback = lambda _mav, _msg_id: False
         self.on_ack: Callable[[Link, Any], None] | None = None
 
+    @property
+    def sock(self) -> Any:
+        """The transport's current socket (None while a TCP link is down)."""
+        return self.transport.sock
+
     # pymavlink calls write() with every packed frame
     def write(self, buf: bytes) -> None:
         """Send one packed frame (errors such as 'connection refused' are left to the link timeout)."""
-        try:
-            self.sock.send(buf)
+        if self.transport.send(buf):
             self.sent += 1
-        except OSError:
-            pass
 
     def fileno(self) -> int:
-        """The socket's descriptor."""
-        return self.sock.fileno()
+        """The socket's descriptor (-1 while there is none)."""
+        return self.transport.fileno()
 
     def close(self) -> None:
         """Close the socket."""
-        self.sock.close()
+        self.transport.close()
 
     def receive(self, now_wall_s: float) -> int:
-        """Read and decode every waiting datagram; returns the number of messages taken."""
+        """Read and decode everything waiting; returns the number of messages taken."""
         n = 0
-        while True:
-            try:
-                data = self.sock.recv(65535)
-            except (BlockingIOError, InterruptedError):
-                return n
-            except OSError:  # ICMP port unreachable: nobody listens there (yet)
-                return n
-            mav = self.mav
-            mav.buf = bytearray()  # a datagram is a unit: a truncated frame must not eat the next one
-            mav.buf_index = 0
-            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav = self.mav
+        for data in self.transport.recv():
+            if self.transport.datagrams:
+                mav.buf = bytearray()  # a datagram is a unit: a truncated frame must not eat the next one
+                mav.buf_index = 0
+                mav.expected_length = mavlink.HEADER_LEN_V1 + 2
             try:
                 msgs = mav.parse_buffer(data) or []
             except mavlink.MAVError:
                 self.state.dropped += 1
                 continue
             for msg in msgs:
-                if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_BAD_DATA or msg.get_srcSystem() != self.sysid:
+                if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_BAD_DATA:
+                    self.state.dropped += 1
+                    if "signature" in str(getattr(msg, "reason", "")).lower():
+                        self.state.bad_signature += 1
+                    continue
+                if msg.get_srcSystem() != self.sysid:
                     self.state.dropped += 1
                     continue
+                if not self.keyed and msg.get_signed():
+                    self.state.signed_heard += 1
                 self._update(msg, now_wall_s)
                 n += 1
+        return n
 
     def _update(self, msg: Any, now: float) -> None:
         st = self.state
         st.heard_wall_s = now
         kind = msg.get_type()
+        times = st.arrivals.get(kind)
+        if times is None:
+            times = st.arrivals[kind] = deque(maxlen=64)
+        times.append(now)
         if kind == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS or msg.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
                 return
@@ -239,6 +276,9 @@ class Link:
         elif kind == "HOME_POSITION":
             st.home_lat_lon_deg = (msg.latitude / 1e7, msg.longitude / 1e7)
             st.home_alt_amsl_m = msg.altitude / 1000.0
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            st.origin_lat_lon_deg = (msg.latitude / 1e7, msg.longitude / 1e7)
+            st.origin_alt_amsl_m = msg.altitude / 1000.0
         elif kind == "EXTENDED_SYS_STATE":
             st.landed_state = LandedState.of(int(msg.landed_state))
         elif kind == "GPS_RAW_INT":
@@ -354,11 +394,16 @@ class Fleet:
         self.finished: list[CommandResult] = []
         self._last_heartbeat = -math.inf
         try:
-            for i, (host, port) in enumerate(addresses):
-                link = Link(i + 1, host, port, signing_key)
+            for i, address in enumerate(addresses):
+                kind, host, port = address_parts(address)
+                try:
+                    link = Link(i + 1, host, port, signing_key, kind=kind)
+                except OSError as exc:
+                    raise ConfigError(f"--fleet: {kind}:{host}:{port} (sysid {i + 1}): {exc.strerror or exc}") from exc
                 link.on_ack = self._on_ack
                 self.links.append(link)
-                self.sel.register(link.sock, selectors.EVENT_READ, link)
+            self._registered: dict[int, Any] = {}
+            self._register()
         except BaseException:
             self.close()
             raise
@@ -370,13 +415,35 @@ class Fleet:
         """The link of system id ``sysid``."""
         return self.links[sysid - 1]
 
+    def _register(self) -> None:
+        """Keep the selector on every link's current socket (a TCP link's changes when it reconnects)."""
+        for link in self.links:
+            sock = link.transport.selectable()
+            old = self._registered.get(link.sysid)
+            if sock is old:
+                continue
+            if old is not None:
+                try:
+                    self.sel.unregister(old)
+                except (KeyError, ValueError, OSError):
+                    pass
+                del self._registered[link.sysid]
+            if sock is not None:
+                try:
+                    self.sel.register(sock, selectors.EVENT_READ, link)
+                    self._registered[link.sysid] = sock
+                except (KeyError, ValueError, OSError):
+                    pass
+
     def close(self) -> None:
         """Close every socket (idempotent)."""
-        for link in self.links:
+        for fd in getattr(self, "_registered", {}).values():
             try:
-                self.sel.unregister(link.sock)
-            except (KeyError, ValueError):
+                self.sel.unregister(fd)
+            except (KeyError, ValueError, OSError):
                 pass
+        self._registered = {}
+        for link in self.links:
             link.close()
         self.links = []
         self.sel.close()
@@ -391,8 +458,12 @@ class Fleet:
     def poll(self, timeout_s: float = 0.0) -> int:
         """Read whatever arrived (waiting up to ``timeout_s``), send due heartbeats, retry commands."""
         n = 0
-        for key, _ in self.sel.select(max(0.0, timeout_s)):
-            n += key.data.receive(time.monotonic())
+        self._register()
+        if not self._registered:
+            time.sleep(max(0.0, min(timeout_s, 0.05)))
+        else:
+            for key, _ in self.sel.select(max(0.0, timeout_s)):
+                n += key.data.receive(time.monotonic())
         now = time.monotonic()
         if now - self._last_heartbeat >= self.cfg.heartbeat_period_s:
             self._last_heartbeat = now

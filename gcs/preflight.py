@@ -8,8 +8,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.autopilot import apply_needs, show_needs
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin
 from gcs.links import Fleet, VehicleState
+from gcs.streams import StreamRequests, show_streams, silence_cause, stream_problems
 from shows.flags import bounded, validate
 from shows.model import Show
 
@@ -28,6 +30,8 @@ class PreflightConfig:
     """Wait up to this long (the vehicle's clock) for a non-armable vehicle's PreArm text (said every 30 s)."""
     raise_speed_params: bool = True
     """Raise WPNAV_SPEED_UP/DN (PARAM_SET) where below the show's vertical speeds (envelope or need)."""
+    set_show_params: bool = True
+    """Set what a show needs where a vehicle differs (PARAM_SET, reported): NTF_LED_OVERRIDE=1, FS_GCS_ENABLE=5 (land), WPNAV_ACCEL/WPNAV_ACCEL_Z to the show's accelerations; off: refuse, naming the parameter."""
 
     def __post_init__(self) -> None:
         validate(self)
@@ -93,7 +97,7 @@ def _ready(fleet: Fleet) -> bool:
     return all(
         link.state.heartbeat_wall_s > -math.inf and link.state.pos_ned_m is not None
         and link.state.home_lat_lon_deg is not None and link.state.battery_pct is not None
-        and link.state.gps_fix >= 3
+        and link.state.gps_fix >= 3 and link.state.origin_lat_lon_deg is not None
         for link in fleet.links
     )
 
@@ -131,8 +135,10 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
     """
     cfg = config or PreflightConfig()
     n = show.drone_count
-    fleet.request_streams()
+    req = StreamRequests(fleet, show_streams(fleet.cfg.telemetry_hz))
+    req.send()
     fleet.wait(lambda: _ready(fleet), cfg.connect_timeout_s)
+    req.wait_measurable(cfg.connect_timeout_s)
     _wait_prearm_reasons(fleet, cfg.prearm_reason_wait_s)
     checks = [VehicleCheck(link.sysid) for link in fleet.links]
     if len(fleet) != n:
@@ -140,46 +146,84 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.problems.append(f"the fleet has {len(fleet)} vehicles, the show {n} drones")
     homes_show = np.array([d.home_m for d in show.drones], dtype=np.float64)
     heading = show.frame.heading_deg
+    extra_warnings: list[str] = []
     for c, link in zip(checks, fleet.links, strict=True):
         st = link.state
         c.present = st.heartbeat_wall_s > -math.inf
         if not c.present:
-            c.problems.append(f"no heartbeat within {cfg.connect_timeout_s:g} s")
+            cause = silence_cause(link)
+            c.problems.append(f"no heartbeat within {cfg.connect_timeout_s:g} s" + (f" ({cause})" if cause else ""))
             continue
+        stream_bad, stream_warn = stream_problems(req, link)
+        c.problems.extend(stream_bad)
+        extra_warnings.extend(f"sysid {link.sysid}: {w}" for w in stream_warn)
         c.mode, c.armed, c.battery_pct, c.prearm_ok = st.mode_name, st.armed, st.battery_pct, st.prearm_ok
         if st.armed or not st.landed_state.maybe_down:
             c.problems.append("already armed or flying")
         if st.prearm_ok is False:
             c.problems.append("not armable: " + (prearm_text(st) or "pre-arm checks fail (no PreArm text heard)"))
-        if st.battery_pct is None:
+        if st.battery_pct is None and not any(p.startswith("SYS_STATUS") for p in c.problems):
             c.problems.append("battery not reported")
         elif st.battery_pct < cfg.min_battery_pct:
             c.problems.append(f"battery {st.battery_pct:.0f}% < {cfg.min_battery_pct:g}%")
         if st.pos_ned_m is None:
             c.problems.append("no LOCAL_POSITION_NED")
-        if st.gps_fix < 3:
+        if st.gps_fix < 3 and st.arrivals.get("GPS_RAW_INT"):
             c.problems.append(f"no 3D GPS fix (fix type {st.gps_fix})")
-        if st.home_lat_lon_deg is None:
+        if st.home_lat_lon_deg is None and not any(p.startswith("no HOME_POSITION") for p in c.problems):
             c.problems.append("no HOME_POSITION")
     frame, origin = None, "unknown"
-    known = all(link.state.home_lat_lon_deg is not None and link.state.pos_ned_m is not None for link in fleet.links)
+    known = all(link.state.origin_lat_lon_deg is not None and link.state.pos_ned_m is not None
+                and link.state.home_lat_lon_deg is not None for link in fleet.links)
     if known and len(fleet) == n:
-        ll = np.array([link.state.home_lat_lon_deg for link in fleet.links])
-        if origin_lat_lon_deg is not None:
-            homes, origin = homes_from_origin(ll, *origin_lat_lon_deg, heading), "given"
-        elif show.frame.origin_lat_deg is not None:
-            homes = homes_from_origin(ll, show.frame.origin_lat_deg, show.frame.origin_lon_deg, heading)
-            origin = "show"
-        else:
-            homes, origin = homes_fitted(ll, homes_show, heading), "fitted to the show's homes"
-        frame = FrameMap(homes, heading)
+        frame, origin = show_frame(fleet, show, origin_lat_lon_deg)
         for i, (c, link) in enumerate(zip(checks, fleet.links, strict=True)):
             here = frame.ned_to_enu(i, np.array(link.state.pos_ned_m))
             c.home_error_m = float(np.hypot(*(here[:2] - homes_show[i, :2])))
             if c.home_error_m > cfg.home_tolerance_m:
                 c.problems.append(f"{c.home_error_m:.1f} m from its show home (> {cfg.home_tolerance_m:g} m)")
     events, warnings = speed_params(fleet, show, checks, cfg.raise_speed_params, fixed)
-    return PreflightReport(checks, frame, origin, warnings, events)
+    ev2, warn2 = apply_needs(fleet, show_needs(show), {c.sysid: c.problems for c in checks if c.present},
+                             cfg.set_show_params, fixed)
+    events, warnings = events + ev2, warnings + warn2
+    return PreflightReport(checks, frame, origin, extra_warnings + warnings, events)
+
+
+def show_frame(fleet: Fleet, show: Show, origin_lat_lon_deg: tuple[float, float] | None) -> tuple[FrameMap, str]:
+    """Each vehicle's local frame placed in the show: its zero is the vehicle's EKF origin
+    (GPS_GLOBAL_ORIGIN), which need not be its home (ArduPilot moves home at every arming, never the
+    origin). Horizontal placement from the geodetic origins; heights relative to each vehicle's home
+    (a show home has z = 0). Returns the map and how the show origin was chosen."""
+    heading = show.frame.heading_deg
+    homes_show = np.array([d.home_m for d in show.drones], dtype=np.float64)
+    origins = np.array([link.state.origin_lat_lon_deg for link in fleet.links], dtype=np.float64)
+    homes = np.array([link.state.home_lat_lon_deg for link in fleet.links], dtype=np.float64)
+    if origin_lat_lon_deg is not None:
+        anchor, how = origin_lat_lon_deg, "given"
+    elif show.frame.origin_lat_deg is not None:
+        anchor, how = (show.frame.origin_lat_deg, show.frame.origin_lon_deg), "show"
+    else:
+        # fitted on the homes (where the vehicles stand), then the origins placed relative to them
+        fit = homes_fitted(homes, homes_show, heading)
+        ref_xy = homes_from_origin(homes[:1], float(homes[0, 0]), float(homes[0, 1]), heading)[0, :2]
+        shift = fit[0, :2] - ref_xy
+        zero = homes_from_origin(origins, float(homes[0, 0]), float(homes[0, 1]), heading)
+        zero[:, :2] += shift
+        zero[:, 2] = _origin_heights(fleet)
+        return FrameMap(zero, heading), "fitted to the show's homes"
+    zero = homes_from_origin(origins, anchor[0], anchor[1], heading)
+    zero[:, 2] = _origin_heights(fleet)
+    return FrameMap(zero, heading), how
+
+
+def _origin_heights(fleet: Fleet) -> np.ndarray:
+    """(N,) each vehicle's EKF origin above its home, metres (0 where either altitude is unknown)."""
+    out = []
+    for link in fleet.links:
+        st = link.state
+        ok = st.origin_alt_amsl_m is not None and st.home_alt_amsl_m is not None
+        out.append(st.origin_alt_amsl_m - st.home_alt_amsl_m if ok else 0.0)  # type: ignore[operator]
+    return np.array(out, dtype=np.float64)
 
 
 #: ArduPilot's vertical speed limits in GUIDED (cm/s), and the sign of the show's vertical velocity each covers

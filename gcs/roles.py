@@ -132,7 +132,7 @@ class Roles:
             self.completed[i] = True  # nothing to fly
             if st.armed:
                 self.cmd.send_command(st.sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, DISARM)
-        elif t >= self.tl.liftoff_s[i]:
+        elif t >= self.tl.liftoff_s[i] - self.cfg.takeoff_lead_s:
             self.takeoff(i)
 
     def _climb(self, i: int, t: float, z: float) -> None:

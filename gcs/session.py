@@ -60,7 +60,9 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
         # a sped-up fleet's own timers (DISARM_DELAY, setpoint timeouts) run faster: so must our retries
         # (but not below 0.2 s of wall time: a busy CPU answers late, and every retry costs a datagram)
         ack = max(link_cfg.ack_timeout_s / flight_cfg.speedup, min(link_cfg.ack_timeout_s, 0.2))
-        link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=ack)
+        # ... and our heartbeats: the vehicles' GCS failsafe (FS_GCS_TIMEOUT) counts on their clock
+        beat = max(link_cfg.heartbeat_period_s / flight_cfg.speedup, 0.05)
+        link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=ack, heartbeat_period_s=beat)
     with Fleet(addresses, signing_key, link_cfg) as fleet:
         for name, value in params or []:
             failed = fleet.set_param(name, value)

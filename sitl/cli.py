@@ -60,7 +60,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help=f"a fault, e.g. link_loss:sysid=2,at=10,duration=5 (repeatable; kinds: {', '.join(KINDS)})")
     p.add_argument("--telemetry-hz", type=float, default=v.telemetry_hz,
-                   help="LOCAL_POSITION_NED / GLOBAL_POSITION_INT / ATTITUDE rate")
+                   help="boot rate of every stream group (SR0_POSITION, SR0_EXT_STAT, SR0_EXTRA1/2), Hz; "
+                   "0 (as stock ArduPilot): nothing but HEARTBEAT until a GCS asks (SET_MESSAGE_INTERVAL)")
     p.add_argument("--wind", type=float, default=v.wind_speed_m_s, help="steady wind speed, m/s")
     p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
     p.add_argument("--turbulence", type=int, default=v.turbulence_severity,
@@ -92,7 +93,7 @@ def _check_flags(args: argparse.Namespace) -> None:
     from sitl.params import PARAMS
 
     _number("--speedup", args.speedup, 0.0, 1000.0, "x real time (0 = as fast as possible)")
-    _number("--telemetry-hz", args.telemetry_hz, 1.0, 50.0, "Hz")
+    _number("--telemetry-hz", args.telemetry_hz, 0.0, 50.0, "Hz (0 = only what a GCS asks for, as ArduPilot)")
     _number("--spacing", args.spacing, 0.5, 1000.0, "m")
     _number("--duration", args.duration, 0.0, 1e7, "s (0 = until stopped)")
     _number("--workers", args.workers, 0, 256)
@@ -124,7 +125,9 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
         if src is not None:
             homes, file_origin = read_homes(src)
             origin = file_origin or origin
-    vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=args.telemetry_hz, wind_speed_m_s=args.wind,
+    hz = args.telemetry_hz
+    vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=hz, extra1_hz=hz, ext_stat_hz=min(hz, 1.0),
+                               extra2_hz=min(hz, 1.0), wind_speed_m_s=args.wind,
                                wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence,
                                gps_noise_m=args.gps_noise)
     key = read_signing_key(args.signing_key) if args.signing_key else None

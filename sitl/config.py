@@ -58,33 +58,45 @@ class ControllerGains:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """Behaviour of one vehicle. Fields map onto ArduPilot-named parameters (see ``sitl.params``)."""
+    """Behaviour of one vehicle. Fields map onto ArduPilot-named parameters (see ``sitl.params``); the
+    defaults are stock ArduPilot Copter 4.5.7's (copter.parm SITL defaults) where a show can tell."""
 
     max_speed_xy_m_s: float = 10.0
     max_speed_up_m_s: float = 2.5
     max_speed_down_m_s: float = 1.5
-    max_accel_xy_m_s2: float = 5.0
-    max_accel_z_m_s2: float = 3.0
-    takeoff_speed_m_s: float = 1.5
+    #: WPNAV_ACCEL 250 cm/s/s (ArduPilot 4.5.7)
+    max_accel_xy_m_s2: float = 2.5
+    #: WPNAV_ACCEL_Z 100 cm/s/s
+    max_accel_z_m_s2: float = 1.0
+    #: PILOT_SPEED_UP 250 cm/s
+    takeoff_speed_m_s: float = 2.5
+    #: from the takeoff ACK to leaving the ground (ArduPilot's spool-up and throttle ramp, about 3 s in
+    #: its SITL; not a parameter of ArduPilot's)
+    takeoff_spool_s: float = 2.5
     land_speed_m_s: float = 0.5
     #: descend at max_speed_down_m_s above this height, at land_speed_m_s below it
     land_slow_alt_m: float = 10.0
     rtl_alt_m: float = 15.0
-    #: setpoints stop in GUIDED for this long -> hold position
-    guided_hold_timeout_s: float = 1.0
-    #: ... and for this long -> land (failsafe)
-    guided_land_timeout_s: float = 5.0
-    fence_enable: bool = True
+    #: velocity/acceleration setpoints stop in GUIDED for this long -> hold position (GUID_TIMEOUT; a
+    #: lone position target is held for ever, as in ArduPilot)
+    guided_hold_timeout_s: float = 3.0
+    #: ... and for this long -> land (ours, FS_GUID_LAND; 0 = never, as ArduPilot)
+    guided_land_timeout_s: float = 0.0
+    #: FS_GCS_ENABLE: no GCS heartbeat for gcs_timeout_s while flying -> 0 nothing, 1 RTL, else LAND
+    gcs_failsafe: int = 0
+    #: FS_GCS_TIMEOUT
+    gcs_timeout_s: float = 5.0
+    fence_enable: bool = False
     fence_radius_m: float = 300.0
-    fence_alt_max_m: float = 120.0
+    fence_alt_max_m: float = 100.0
     battery_capacity_mah: float = 5000.0
-    #: remaining capacity that triggers the low-battery failsafe (land), mAh
-    battery_low_mah: float = 750.0
+    #: remaining capacity that triggers the low-battery failsafe (land), mAh (0 = off, ArduPilot's default)
+    battery_low_mah: float = 0.0
     battery_cells: int = 4
     #: auto-disarm after this long armed on the ground without taking off, seconds
     disarm_delay_s: float = 10.0
-    #: honour LED_CONTROL (ArduPilot NTF_LED_OVERRIDE = 1)
-    led_override: bool = True
+    #: honour LED_CONTROL (ArduPilot NTF_LED_OVERRIDE; 0 by default: LED_CONTROL is ignored)
+    led_override: bool = False
     arming_check: bool = True
     #: steady wind blowing FROM this direction (degrees from north) at this speed
     wind_speed_m_s: float = 0.0
@@ -94,8 +106,14 @@ class VehicleConfig:
     turbulence_severity: int = 0
     #: GPS position noise, 1 sigma, metres (Gauss-Markov, 2 s correlation; vertical half); 0 = perfect
     gps_noise_m: float = 0.0
-    #: telemetry (LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE) rate, Hz
-    telemetry_hz: float = 10.0
+    #: SR0_POSITION: LOCAL_POSITION_NED, GLOBAL_POSITION_INT rate, Hz (0: only when asked, as ArduPilot)
+    telemetry_hz: float = 0.0
+    #: SR0_EXT_STAT: SYS_STATUS, GPS_RAW_INT rate, Hz
+    ext_stat_hz: float = 0.0
+    #: SR0_EXTRA1: ATTITUDE rate, Hz
+    extra1_hz: float = 0.0
+    #: SR0_EXTRA2: VFR_HUD rate, Hz
+    extra2_hz: float = 0.0
     airframe: AirframeConfig = field(default_factory=AirframeConfig)
     gains: ControllerGains = field(default_factory=ControllerGains)
 

@@ -107,6 +107,18 @@ class _Out:
                 ep.counters.send_errors += 1  # a peer that went away must not take the vehicle down
 
 
+#: stream groups (ArduPilot's SR0_* parameters, by VehicleConfig field) -> their messages
+GROUPS: dict[str, tuple[int, ...]] = {
+    "telemetry_hz": (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),
+    "ext_stat_hz": (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT),
+    "extra1_hz": (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
+    "extra2_hz": (mavlink.MAVLINK_MSG_ID_VFR_HUD,),
+}
+#: messages a GCS may ask for by SET_MESSAGE_INTERVAL besides the groups' (none is sent unasked)
+STREAMABLE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+              mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+
+
 class Endpoint:
     """MAVLink endpoint bound to ``host:port`` for ``vehicle``; call ``poll`` and ``tick`` every step."""
 
@@ -140,18 +152,15 @@ class Endpoint:
         self.handlers = Handlers(self)
         self._senders = self._make_senders()
         self.boot_wall_s = time.time()
-        telem = 1.0 / max(min(vehicle.cfg.telemetry_hz, 50.0), 0.1)
-        #: message id -> interval (s); <= 0 disables
-        self.intervals: dict[int, float] = {
-            mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-            mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
-            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-            mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
-            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: telem,
-            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: telem,
-            mavlink.MAVLINK_MSG_ID_ATTITUDE: telem,
-        }
+        #: message id -> interval (s); <= 0 disables. As ArduPilot: HEARTBEAT always, the rest by the
+        #: SR0_* stream-group rates (0 by default: sent only when a GCS asks, SET_MESSAGE_INTERVAL)
+        self.intervals: dict[int, float] = {mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0}
+        for msg_id in (*STREAMABLE, *(m for group in GROUPS.values() for m in group)):
+            self.intervals.setdefault(msg_id, 0.0)
+        for param_field, group in GROUPS.items():
+            hz = float(getattr(vehicle.cfg, param_field))
+            for msg_id in group:
+                self.intervals[msg_id] = 1.0 / min(hz, 50.0) if hz > 0 else 0.0
         self.default_intervals = dict(self.intervals)
         # stagger vehicles' 1 Hz messages so a fleet does not burst all at once
         phase = (vehicle.sysid * 0.037) % 1.0
@@ -320,7 +329,7 @@ class Endpoint:
         endpoint does not send or a value that is not finite."""
         if msg_id not in self.default_intervals or not math.isfinite(interval_us):
             return False
-        if interval_us == 0:
+        if interval_us == 0:  # "the default rate": the stream group's (0 = off)
             self.intervals[msg_id] = self.default_intervals[msg_id]
         elif interval_us < 0:
             self.intervals[msg_id] = 0.0
@@ -361,6 +370,8 @@ class Endpoint:
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.send_global_position,
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self.send_attitude,
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.send_autopilot_version,
+            mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: self.send_origin,
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: self.send_vfr_hud,
         }
 
     def send_heartbeat(self) -> None:
@@ -372,8 +383,11 @@ class Endpoint:
             # or a GCS that (re)starts later would refuse our "old" stream
             sg.timestamp = max(sg.timestamp, wall_timestamp())
         v = self.vehicle
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LAND, Mode.LOITER, Mode.BRAKE):
+        # ArduPilot Copter's base_mode: stabilize + manual input + custom mode, guided in the
+        # navigating modes (not LAND), armed
+        base = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LOITER, Mode.BRAKE):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if v.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -420,15 +434,36 @@ class Endpoint:
         self.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, int(self.vehicle.phase))
 
     def send_home(self) -> None:
-        """HOME_POSITION: the boot point, also the local frame's origin (x = y = z = 0)."""
+        """HOME_POSITION: where the vehicle last armed (or DO_SET_HOME put it); x, y, z its position in
+        the local frame, whose zero is the EKF origin (the boot point), as ArduPilot."""
         v = self.vehicle
+        lat, lon, alt = v.home_lat_deg, v.home_lon_deg, v.home_alt_amsl_m
+        x, y, z = v.home_local_ned_m()
         self.mav.home_position_send(
-            int(v.home_lat_deg * 1e7), int(v.home_lon_deg * 1e7), int(v.home_alt_amsl_m * 1000),
-            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(v.time_s * 1e6),
+            int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+            x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(v.time_s * 1e6),
         )
 
+    def send_origin(self) -> None:
+        """GPS_GLOBAL_ORIGIN: the EKF origin, the local frame's zero (the boot point; never moves)."""
+        v = self.vehicle
+        self.mav.gps_global_origin_send(int(v.origin_lat_deg * 1e7), int(v.origin_lon_deg * 1e7),
+                                        int(v.origin_alt_amsl_m * 1000), int(v.time_s * 1e6))
+
+    def send_vfr_hud(self) -> None:
+        """VFR_HUD: speeds, heading, throttle %, altitude AMSL, climb rate (as ArduPilot's)."""
+        v = self.vehicle
+        s = v.dyn.state
+        vn, ve, vd = s.vel_ned_m_s
+        hdg = int(((math.degrees(s.yaw_rad) + 360.0) % 360.0)) % 360
+        throttle = int(max(0.0, min(100.0, 100.0 * v.ctrl.thrust_n / (4 * v.cfg.airframe.rotor_max_thrust_n)))) \
+            if v.armed else 0
+        _, _, alt = v.est_latlon_alt()
+        gs = math.hypot(vn, ve)
+        self.mav.vfr_hud_send(gs, gs, hdg, throttle, alt, -vd)
+
     def send_local_position(self) -> None:
-        """LOCAL_POSITION_NED relative to home."""
+        """LOCAL_POSITION_NED relative to the EKF origin (the boot point)."""
         v = self.vehicle
         x, y, z = v.est_pos_ned_m()
         vx, vy, vz = v.dyn.state.vel_ned_m_s

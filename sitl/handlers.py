@@ -73,7 +73,7 @@ class Handlers:
         self.v = ep.vehicle
         self.names = param_names()
         self._table = {
-            "HEARTBEAT": lambda m: True,
+            "HEARTBEAT": self.heartbeat,
             "COMMAND_LONG": self.command_long,
             "COMMAND_INT": self.command_int,
             "SET_MODE": self.set_mode,
@@ -147,6 +147,14 @@ class Handlers:
             return ACCEPTED if v.set_speed(p[1]) else FAILED
         if cmd == mavlink.MAV_CMD_DO_REPOSITION:
             return self._reposition(p, frame)
+        if cmd == mavlink.MAV_CMD_DO_SET_HOME:
+            if p[0] > 0.5:
+                v.set_home(*v.est_latlon_alt())
+            elif _finite(p[4], p[5], p[6]) and abs(p[4]) <= 90 and abs(p[5]) <= 180:
+                v.set_home(p[4], p[5], p[6])
+            else:
+                return DENIED
+            return ACCEPTED
         if cmd == mavlink.MAV_CMD_DO_FENCE_ENABLE:
             v.set_config(_replace(v.cfg, fence_enable=p[0] > 0.5))
             return ACCEPTED
@@ -211,9 +219,9 @@ class Handlers:
         if m.coordinate_frame not in GLOBAL_FRAMES:
             return False
         v = self.v
-        north, east = latlon_to_ne(v.home_lat_deg, v.home_lon_deg, m.lat_int / 1e7, m.lon_int / 1e7)
+        north, east = latlon_to_ne(v.origin_lat_deg, v.origin_lon_deg, m.lat_int / 1e7, m.lon_int / 1e7)
         relative = m.coordinate_frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT)
-        down = -(m.alt if relative else m.alt - v.home_alt_amsl_m)
+        down = -(m.alt - (v.home_alt_amsl_m - v.origin_alt_amsl_m) if relative else m.alt - v.origin_alt_amsl_m)
         return self._apply_target(m.type_mask, (north, east, down), (m.vx, m.vy, m.vz),
                                   (m.afx, m.afy, m.afz), m.yaw, m.yaw_rate)
 
@@ -239,11 +247,14 @@ class Handlers:
         target.yaw_rate_rad_s = yaw_rate if use_rate else 0.0
         if target.yaw_rad is None and not use_rate:
             target.yaw_rad = v.target.yaw_rad  # keep the heading the last setpoint asked for
-        return v.set_guided_target(target)
+        # ArduPilot's GUID_TIMEOUT stops velocity, acceleration and attitude targets only: a lone
+        # position target is held for ever
+        return v.set_guided_target(target, stream=use_vel or use_acc)
 
     def led_control(self, m: Any) -> bool:
-        """LED_CONTROL: custom_len 3 sets the RGB light (ArduPilot with NTF_LED_OVERRIDE)."""
-        if m.custom_len != 3:
+        """LED_CONTROL: custom_len 3 (RGB) or 4 (RGB + flash rate, Hz; flashing not simulated: the colour
+        is shown solid) sets the light, as ArduPilot's AP_Notify with NTF_LED_OVERRIDE."""
+        if m.custom_len not in (3, 4):
             return False
         r, g, b = (int(x) for x in m.custom_bytes[:3])
         return self.v.set_led((r, g, b))
@@ -306,6 +317,12 @@ class Handlers:
         return True
 
     # ------------------------------------------------------------------ link
+    def heartbeat(self, m: Any) -> bool:
+        """A GCS's HEARTBEAT keeps the GCS failsafe (FS_GCS_ENABLE) away."""
+        if m.type == mavlink.MAV_TYPE_GCS:
+            self.v.gcs_heard_s = self.v.time_s
+        return True
+
     def ping(self, m: Any) -> bool:
         """PING request (target 0) -> PING reply to the sender."""
         if m.target_system != 0:

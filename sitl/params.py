@@ -43,8 +43,10 @@ PARAMS: dict[str, ParamSpec] = {
     "LAND_ALT_LOW": ParamSpec("land_slow_alt_m", 100.0, 100, 10000, "cm"),
     "RTL_ALT": ParamSpec("rtl_alt_m", 100.0, 30, 300000, "cm"),
     "GUID_TIMEOUT": ParamSpec("guided_hold_timeout_s", 1.0, 0.1, 5, "s"),
-    # not ArduPilot's: hold -> land after this long
-    "FS_GUID_LAND": ParamSpec("guided_land_timeout_s", 1.0, 0.5, 60, "s", _OURS),
+    # not ArduPilot's: hold -> land after this long (0 = never, as ArduPilot)
+    "FS_GUID_LAND": ParamSpec("guided_land_timeout_s", 1.0, 0, 60, "s", _OURS),
+    "FS_GCS_ENABLE": ParamSpec("gcs_failsafe", 1.0, 0, 7),
+    "FS_GCS_TIMEOUT": ParamSpec("gcs_timeout_s", 1.0, 2, 120, "s"),
     "FENCE_ENABLE": ParamSpec("fence_enable", 1.0, 0, 1),
     "FENCE_RADIUS": ParamSpec("fence_radius_m", 1.0, 30, 10000, "m"),
     "FENCE_ALT_MAX": ParamSpec("fence_alt_max_m", 1.0, 10, 1000, "m"),
@@ -59,6 +61,9 @@ PARAMS: dict[str, ParamSpec] = {
     "SIM_WIND_TURB": ParamSpec("turbulence_severity", 1.0, 0, 7, "", _OURS),
     "SIM_GPS_NOISE": ParamSpec("gps_noise_m", 1.0, 0, 20, "m", _OURS),
     "SR0_POSITION": ParamSpec("telemetry_hz", 1.0, 0, 50, "Hz"),
+    "SR0_EXT_STAT": ParamSpec("ext_stat_hz", 1.0, 0, 50, "Hz"),
+    "SR0_EXTRA1": ParamSpec("extra1_hz", 1.0, 0, 50, "Hz"),
+    "SR0_EXTRA2": ParamSpec("extra2_hz", 1.0, 0, 50, "Hz"),
 }
 
 #: read-only parameters that are not config fields

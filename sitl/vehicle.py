@@ -14,7 +14,7 @@ from enum import IntEnum
 from sitl.config import VehicleConfig
 from sitl.control import CascadeController, Target
 from sitl.dynamics import QuadDynamics
-from sitl.geo import ne_to_latlon
+from sitl.geo import latlon_to_ne, ne_to_latlon
 
 
 class Mode(IntEnum):
@@ -75,10 +75,19 @@ class Vehicle:
         self.cfg = cfg
         self.dyn = dyn
         self.ctrl = CascadeController(cfg, dyn.gravity_m_s2)
-        #: home in the fleet frame (north, east) and in geodetic terms (ground level)
+        #: the boot point in the fleet frame (north, east): the EKF origin, zero of the local frame
         self.home_ne_m = home_ne_m
-        self.home_lat_deg, self.home_lon_deg = ne_to_latlon(dyn.lat0_deg, dyn.lon0_deg, *home_ne_m)
-        self.home_alt_amsl_m = dyn.ground_amsl_m + cfg.airframe.cg_height_m
+        self.origin_lat_deg, self.origin_lon_deg = ne_to_latlon(dyn.lat0_deg, dyn.lon0_deg, *home_ne_m)
+        self.origin_alt_amsl_m = dyn.ground_amsl_m + cfg.airframe.cg_height_m
+        #: home (geodetic): the boot point until the vehicle arms (then where it armed, as ArduPilot) or
+        #: MAV_CMD_DO_SET_HOME moves it
+        self.home_lat_deg, self.home_lon_deg = self.origin_lat_deg, self.origin_lon_deg
+        self.home_alt_amsl_m = self.origin_alt_amsl_m
+        #: when the last GCS heartbeat was heard (vehicle time; FS_GCS_ENABLE)
+        self.gcs_heard_s = -math.inf
+        self.gcs_failsafe = False
+        #: vehicle time of the takeoff ACK (spool-up runs from there)
+        self.takeoff_start_s = 0.0
         self.time_s = 0.0
         self.mode = Mode.STABILIZE
         self.phase = Phase.ON_GROUND
@@ -123,8 +132,17 @@ class Vehicle:
     def est_latlon_alt(self) -> tuple[float, float, float]:
         """Estimated (lat_deg, lon_deg, alt_amsl_m) as GPS would report it."""
         n, e, d = self.est_pos_ned_m()
-        lat, lon = ne_to_latlon(self.home_lat_deg, self.home_lon_deg, n, e)
-        return lat, lon, self.home_alt_amsl_m - d
+        lat, lon = ne_to_latlon(self.origin_lat_deg, self.origin_lon_deg, n, e)
+        return lat, lon, self.origin_alt_amsl_m - d
+
+    def home_local_ned_m(self) -> tuple[float, float, float]:
+        """Home in the local frame (relative to the EKF origin)."""
+        n, e = latlon_to_ne(self.origin_lat_deg, self.origin_lon_deg, self.home_lat_deg, self.home_lon_deg)
+        return n, e, self.origin_alt_amsl_m - self.home_alt_amsl_m
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
+        """Move home (MAV_CMD_DO_SET_HOME, and every arming); the local frame's zero stays."""
+        self.home_lat_deg, self.home_lon_deg, self.home_alt_amsl_m = lat_deg, lon_deg, alt_amsl_m
 
     def battery_remaining_pct(self) -> float:
         """Remaining charge, percent of BATT_CAPACITY."""
@@ -204,6 +222,7 @@ class Vehicle:
             if reason:
                 return False, reason
         self.armed = True
+        self.set_home(*self.est_latlon_alt())  # ArduPilot re-sets home at every arming
         self.armed_on_ground_s = 0.0
         self.ctrl.reset()
         self.events.say(6, "Arming motors")
@@ -252,8 +271,11 @@ class Vehicle:
         if not math.isfinite(alt_m) or alt_m <= 0.0:
             return False, "Takeoff: bad altitude"
         pos = self.est_pos_ned_m()
-        self.takeoff_alt_m = min(alt_m, self.cfg.fence_alt_max_m)
-        self.target = Target(pos_ned_m=(pos[0], pos[1], -self.takeoff_alt_m), yaw_rad=self.dyn.state.yaw_rad)
+        self.takeoff_alt_m = min(alt_m, self.cfg.fence_alt_max_m) if self.cfg.fence_enable else alt_m
+        # spool-up first: the target stays on the ground for takeoff_spool_s (ArduPilot: motors spool
+        # up, then the throttle ramps until it leaves the ground, about 3 s after the ACK)
+        self.target = Target(pos_ned_m=(pos[0], pos[1], pos[2]), yaw_rad=self.dyn.state.yaw_rad)
+        self.takeoff_start_s = self.time_s
         self.phase = Phase.TAKEOFF
         self.ctrl.reset()
         return True, ""
@@ -270,6 +292,8 @@ class Vehicle:
         """
         if self.mode != Mode.GUIDED or not self.armed or self.phase in (Phase.ON_GROUND, Phase.LANDING):
             return False
+        if self.spooling():
+            return False  # still on the ground: the takeoff is not over before it has left
         self.target = target
         self.phase = Phase.IN_AIR  # a setpoint during takeoff ends the takeoff, as in ArduPilot
         self.ctrl.speed_up_limit_m_s = self.cfg.max_speed_up_m_s
@@ -279,6 +303,10 @@ class Vehicle:
             self.holding = False
             self.events.say(6, "Guided: setpoints resumed")
         return True
+
+    def spooling(self) -> bool:
+        """Taking off but still spooling up on the ground."""
+        return self.phase == Phase.TAKEOFF and self.time_s - self.takeoff_start_s < self.cfg.takeoff_spool_s
 
     def set_led(self, rgb: tuple[int, int, int]) -> bool:
         """LED_CONTROL with custom_len 3: solid colour (only with NTF_LED_OVERRIDE)."""
@@ -337,6 +365,9 @@ class Vehicle:
         vz = self.dyn.state.vel_ned_m_s[2]
         if self.phase == Phase.TAKEOFF:
             self.ctrl.speed_up_limit_m_s = cfg.takeoff_speed_m_s
+            tp0 = self.target.pos_ned_m
+            if not self.spooling() and tp0 is not None and tp0[2] > -self.takeoff_alt_m:
+                self.target.pos_ned_m = (tp0[0], tp0[1], -self.takeoff_alt_m)
             if pos[2] <= -0.95 * self.takeoff_alt_m:
                 self.phase = Phase.IN_AIR
                 self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s
@@ -351,9 +382,10 @@ class Vehicle:
         if self.mode == Mode.GUIDED and self.setpoint_stream and not self.holding:
             if self.time_s - self.last_setpoint_s > cfg.guided_hold_timeout_s:
                 self.holding = True
-                self.target = Target(pos_ned_m=pos)
+                # as ArduPilot: velocity and acceleration zeroed, the last position target held
+                self.target = Target(pos_ned_m=self.target.pos_ned_m or pos, yaw_rad=self.target.yaw_rad)
                 self.events.say(4, "Guided: setpoints lost, holding")
-        if self.mode == Mode.GUIDED and self.holding:
+        if self.mode == Mode.GUIDED and self.holding and cfg.guided_land_timeout_s > 0:
             if self.time_s - self.last_setpoint_s > cfg.guided_land_timeout_s:
                 self.events.say(2, "Failsafe: setpoints lost, landing")
                 self._enter_mode(Mode.LAND)
@@ -419,10 +451,33 @@ class Vehicle:
                 self.fence_breached = True
                 self.events.say(2, f"Fence breach ({breach}): landing")
                 self._enter_mode(Mode.LAND)
+        self._gcs_failsafe()
         remaining = cfg.battery_capacity_mah - self.consumed_mah
-        if not self.battery_failsafe and remaining <= cfg.battery_low_mah and self.mode != Mode.LAND:
+        if (not self.battery_failsafe and cfg.battery_low_mah > 0 and remaining <= cfg.battery_low_mah
+                and self.mode != Mode.LAND):
             self.battery_failsafe = True
             self.events.say(2, "Battery failsafe: landing")
+            self._enter_mode(Mode.LAND)
+
+    def _gcs_failsafe(self) -> None:
+        """FS_GCS_ENABLE: a GCS heard once, then silent for FS_GCS_TIMEOUT while flying -> RTL (1) or LAND."""
+        cfg = self.cfg
+        silent = self.time_s - self.gcs_heard_s > cfg.gcs_timeout_s and self.gcs_heard_s > -math.inf
+        if not silent:
+            if self.gcs_failsafe:
+                self.gcs_failsafe = False
+                self.events.say(6, "GCS Failsafe Cleared")
+            return
+        if self.gcs_failsafe or not cfg.gcs_failsafe or not self.armed or not self.is_flying():
+            return
+        if self.mode in (Mode.LAND, Mode.RTL):
+            return
+        self.gcs_failsafe = True
+        if cfg.gcs_failsafe == 1:
+            self.events.say(2, "GCS Failsafe On: RTL")
+            self._enter_mode(Mode.RTL)
+        else:
+            self.events.say(2, "GCS Failsafe On: Land")
             self._enter_mode(Mode.LAND)
 
     def _crash_check(self, dt: float) -> None:

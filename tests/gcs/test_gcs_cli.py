@@ -20,7 +20,7 @@ def show_file(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--fleet", "udp:1.2.3.4:5"], "is not udpout:HOST:PORT"),
+    (["--fleet", "udp:1.2.3.4:5"], "is not KIND:HOST:PORT"),
     (["--fleet", "udpout:127.0.0.1:14550+2", "--signing-key", "/nonexistent/key"], "signing key /nonexistent/key: cannot read it"),
     (["--fleet", "udpout:127.0.0.1:14550+2", "--origin", "north"], "--origin must be LAT,LON"),
 ])

@@ -137,7 +137,10 @@ def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:
     assert report["led_timing"]["max_abs_s"] < 0.25
     assert report["loop"]["rate_hz_show"] > 9.0
     assert not [e for e in report["events"] if e["kind"] not in ("landed", "retry", "param_set")], report["events"]
-    assert len([e for e in report["events"] if e["kind"] == "param_set"]) == 3  # WPNAV_SPEED_DN raised on each
+    # raised or set on each vehicle: WPNAV_SPEED_DN to the show, and what stock ArduPilot lacks for a show
+    # (LEDs, a GCS failsafe that lands, the show's accelerations)
+    set_names = sorted(e["text"].split()[0] for e in report["events"] if e["kind"] == "param_set")
+    assert set_names == sorted(["FS_GCS_ENABLE", "NTF_LED_OVERRIDE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z", "WPNAV_SPEED_DN"] * 3)
     assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
 
 
@@ -263,13 +266,14 @@ def test_preflight_raises_slow_vertical_speeds_to_the_show(free_ports) -> None:
         assert fleet.set_param("WPNAV_SPEED_UP", 120.0, [2]) == []  # vehicle 2 climbs slowly too
         # an explicit operator setting (--set-param) is left alone: only a warning
         pre = run_preflight(fleet, show, fixed=("WPNAV_SPEED_DN", "WPNAV_SPEED_UP"))
-        assert pre.ok and pre.events == []
+        assert pre.ok and [e for e in pre.events if e[2].startswith("WPNAV_SPEED")] == []
         assert [w.split(" m/s")[0] for w in pre.warnings] == ["WPNAV_SPEED_UP 1.20", "WPNAV_SPEED_DN 1.50"]
         pre = run_preflight(fleet, show)
         assert pre.ok and pre.warnings == [], pre.table()
-        assert sorted((s, t.split(" ")[0]) for s, k, t in pre.events if k == "param_set") == [
+        speed = [e for e in pre.events if e[2].startswith("WPNAV_SPEED")]
+        assert sorted((s, t.split(" ")[0]) for s, k, t in speed if k == "param_set") == [
             (1, "WPNAV_SPEED_DN"), (2, "WPNAV_SPEED_DN"), (2, "WPNAV_SPEED_UP")]
-        assert "150 -> 200 cm/s" in pre.events[-1][2]
+        assert "150 -> 200 cm/s" in speed[-1][2]
         cfgs = sim.call(lambda w: [(v.cfg.max_speed_up_m_s, v.cfg.max_speed_down_m_s) for v in w.vehicles.values()])
         assert cfgs == [(2.5, 2.0), (2.0, 2.0)]  # raised to the envelope, never lowered
         assert run_preflight(fleet, show).events == []  # nothing left to raise
@@ -289,9 +293,13 @@ def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports
         pre = run_preflight(fleet, show)
     assert not pre.ok
     assert pre.vehicles[0].problems == []
-    assert pre.vehicles[1].problems == ["refused PARAM_SET WPNAV_SPEED_DN=200 (show's vertical speed 2.00 m/s; it reads 150)"]
+    probs = pre.vehicles[1].problems
+    assert probs[0] == "refused PARAM_SET WPNAV_SPEED_DN=200 (show's vertical speed 2.00 m/s; it reads 150)"
+    # the show's other needs are refused too (this vehicle answers every PARAM_SET with WPNAV_SPEED_DN),
+    # each named with its parameter
+    assert [p.split(" ")[0] for p in probs[1:]] == ["NTF_LED_OVERRIDE", "FS_GCS_ENABLE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z"]
     assert "sysid 2: refused PARAM_SET WPNAV_SPEED_DN=200" in pre.summary()
-    assert [(s, k) for s, k, _ in pre.events] == [(1, "param_set")]
+    assert {(s, k) for s, k, _ in pre.events} == {(1, "param_set")}
 
 
 def test_motor_failure_is_landed_or_down_and_the_others_finish(free_ports) -> None:

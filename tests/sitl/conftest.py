@@ -60,6 +60,17 @@ class Gcs:
         """Send a GCS heartbeat (the vehicle learns where to answer)."""
         self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
+    def ask_streams(self, hz: float = 10.0, target: int = 1) -> None:
+        """SET_MESSAGE_INTERVAL for what these tests read, as a GCS must ask ArduPilot (it streams nothing unasked)."""
+        fast = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                mavlink.MAVLINK_MSG_ID_ATTITUDE)
+        slow = (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+        for msg_id in fast:
+            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz, target=target)
+        for msg_id in slow:
+            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6, target=target)
+
     def command(self, cmd: int, *params: float, target: int = 1) -> None:
         """COMMAND_LONG to ``target``."""
         p = list(params) + [0.0] * (7 - len(params))
@@ -99,6 +110,7 @@ def fly(world: World, gcs: Gcs | list[Gcs], seconds: float, each: Callable[[], N
 def airborne(world: World, gcs: Gcs, alt_m: float = 5.0, sysid: int = 1) -> None:
     """GUIDED, arm, take off to ``alt_m`` and wait until the takeoff is complete."""
     gcs.hello()
+    gcs.ask_streams(target=sysid)
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, target=sysid)
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=sysid)
     gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_m, target=sysid)
@@ -149,6 +161,7 @@ def one(world_factory: Callable[..., tuple[World, int]]) -> Iterator[tuple[World
     world, port = world_factory(1)
     gcs = Gcs(port)
     gcs.hello()
+    gcs.ask_streams()
     fly(world, gcs, 0.2)
     yield world, gcs
     gcs.close()

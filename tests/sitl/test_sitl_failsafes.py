@@ -10,6 +10,7 @@ from sitl.faults import Fault
 from tests.sitl.conftest import airborne, fly
 
 POS_ONLY = 0b110111111000
+POS_VEL = 0b110111000000
 
 
 def _texts(gcs):
@@ -21,19 +22,52 @@ def _stream(world, gcs, seconds, target):
         0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_ONLY, *target, 0, 0, 0, 0, 0, 0, 0, 0))
 
 
-def test_setpoint_loss_holds_then_lands(one):
+def _stream_vel(world, gcs, seconds, target):
+    """Position + zero velocity feed-forward (what the ground station streams)."""
+    fly(world, gcs, seconds, each=lambda: gcs.mav.set_position_target_local_ned_send(
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_VEL, *target, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def test_lone_position_target_is_held_for_ever(one):
+    """ArduPilot 4.5: GUID_TIMEOUT applies to velocity/acceleration targets only (MAVProxy's
+    ``position 10 0 0`` holds there)."""
     world, gcs = one
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
-    _stream(world, gcs, 4.0, (4.0, 0.0, -5.0))
-    fly(world, gcs, 1.5)  # > GUID_TIMEOUT (1 s): hold, still GUIDED
+    _stream(world, gcs, 0.1, (4.0, 0.0, -5.0))
+    fly(world, gcs, 12.0, each=gcs.hello)  # far beyond GUID_TIMEOUT (3 s)
+    assert not v.holding and v.mode == 4 and v.armed
+    assert math.dist(v.est_pos_ned_m(), (4.0, 0.0, -5.0)) < 0.3
+
+
+def test_velocity_setpoint_loss_holds_and_never_lands_by_itself(one):
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    _stream_vel(world, gcs, 4.0, (4.0, 0.0, -5.0))
+    fly(world, gcs, 2.5, each=gcs.hello)
+    assert not v.holding  # GUID_TIMEOUT is 3 s (ArduPilot 4.5.7's default)
+    fly(world, gcs, 1.0, each=gcs.hello)
     assert v.holding and v.mode == 4 and "Guided: setpoints lost, holding" in _texts(gcs)
     held = v.est_pos_ned_m()
-    fly(world, gcs, 2.0)
-    assert math.dist(held, v.est_pos_ned_m()) < 0.3
+    assert math.dist(held, (4.0, 0.0, -5.0)) < 0.3  # the last position target is kept
+    fly(world, gcs, 10.0, each=gcs.hello)  # a GCS still heard: stock ArduPilot hovers in GUIDED for ever
+    assert v.mode == 4 and v.armed and math.dist(held, v.est_pos_ned_m()) < 0.3
     assert gcs.last("HEARTBEAT").system_status == mavlink.MAV_STATE_CRITICAL
-    fly(world, gcs, 2.5)  # > FS_GUID_LAND (5 s): land
-    assert v.mode == 9 and "Failsafe: setpoints lost, landing" in _texts(gcs)
+
+
+def test_gcs_failsafe_lands_when_enabled(one):
+    """FS_GCS_ENABLE 5 (Land): no GCS heartbeat for FS_GCS_TIMEOUT (5 s) while flying -> LAND."""
+    world, gcs = one
+    airborne(world, gcs, 5.0)
+    v = world.vehicles[1]
+    gcs.mav.param_set_send(1, 1, b"FS_GCS_ENABLE", 5.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.hello()
+    _stream_vel(world, gcs, 1.0, (0.0, 0.0, -5.0))
+    fly(world, gcs, 3.5)  # no heartbeat for 4.5 s: not yet FS_GCS_TIMEOUT
+    assert v.mode == 4
+    fly(world, gcs, 1.5)
+    assert v.mode == 9 and "GCS Failsafe On: Land" in _texts(gcs)
     fly(world, gcs, 15.0)
     assert not v.armed and not v.crashed and v.dyn.state.agl_m < 0.11
 
@@ -42,8 +76,8 @@ def test_setpoints_resuming_cancel_the_hold(one):
     world, gcs = one
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
-    _stream(world, gcs, 2.0, (0.0, 0.0, -5.0))
-    fly(world, gcs, 2.0)
+    _stream_vel(world, gcs, 2.0, (0.0, 0.0, -5.0))
+    fly(world, gcs, 3.5)
     assert v.holding
     _stream(world, gcs, 6.0, (0.0, 3.0, -6.0))
     assert not v.holding and v.mode == 4
@@ -52,25 +86,29 @@ def test_setpoints_resuming_cancel_the_hold(one):
 
 def test_geofence_radius_lands(one):
     world, gcs = one
+    gcs.mav.param_set_send(1, 1, b"FENCE_ENABLE", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)  # 0 by default, as ArduPilot
     gcs.mav.param_set_send(1, 1, b"FENCE_RADIUS", 30.0, mavlink.MAV_PARAM_TYPE_REAL32)  # ArduPilot's minimum
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
     _stream(world, gcs, 10.0, (50.0, 0.0, -5.0))
     assert v.mode == 9 and v.fence_breached
     assert any(t.startswith("Fence breach (radius)") for t in _texts(gcs))
-    assert v.est_pos_ned_m()[0] < 37.0  # stopped soon after the 30 m fence
+    # stopped soon after the 30 m fence: at 10 m/s, braking at WPNAV_ACCEL (2.5 m/s/s) takes 20 m
+    assert v.est_pos_ned_m()[0] < 30.0 + 10.0**2 / (2 * 2.5) + 3.0
     fly(world, gcs, 15.0)
     assert not v.armed
 
 
 def test_geofence_altitude_lands(one):
     world, gcs = one
+    gcs.mav.param_set_send(1, 1, b"FENCE_ENABLE", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)  # 0 by default, as ArduPilot
     gcs.mav.param_set_send(1, 1, b"FENCE_ALT_MAX", 10.0, mavlink.MAV_PARAM_TYPE_REAL32)  # ArduPilot's minimum
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
     _stream(world, gcs, 6.0, (0.0, 0.0, -20.0))
     assert v.mode == 9 and any(t.startswith("Fence breach (altitude)") for t in _texts(gcs))
-    assert -v.est_pos_ned_m()[2] < 12.0
+    # climbing at 2.5 m/s, braking at WPNAV_ACCEL_Z (1 m/s/s) takes 3.1 m
+    assert -v.est_pos_ned_m()[2] < 10.0 + 2.5**2 / (2 * 1.0) + 1.0
 
 
 def test_low_battery_lands_and_blocks_arming(one):
@@ -95,12 +133,12 @@ def test_link_loss_fault_triggers_the_setpoint_failsafe(one):
     world, gcs = one
     airborne(world, gcs, 5.0)
     v = world.vehicles[1]
-    world.inject(Fault("link_loss", sysid=1, at_s=world.time_s + 1.0, duration_s=3.0))
+    world.inject(Fault("link_loss", sysid=1, at_s=world.time_s + 1.0, duration_s=3.6))
     gcs.log.clear()
-    _stream(world, gcs, 3.0, (0.0, 0.0, -5.0))  # the last 2 s of these never arrive
+    _stream_vel(world, gcs, 4.5, (0.0, 0.0, -5.0))  # the last 3 s of these never arrive (> GUID_TIMEOUT)
     assert v.holding
     assert world.endpoints[1].counters.link_dropped >= 15
-    _stream(world, gcs, 3.0, (0.0, 0.0, -5.0))  # link back: setpoints resume
+    _stream_vel(world, gcs, 3.0, (0.0, 0.0, -5.0))  # link back: setpoints resume
     assert not v.holding and v.mode == 4
     times = [m.time_boot_ms for m in gcs.of_type("LOCAL_POSITION_NED")]
     gaps = [b - a for a, b in zip(times, times[1:], strict=False)]

@@ -94,8 +94,9 @@ def test_fleet_starts_runs_sped_up_and_stops_on_sigint(run_sitl):
     run.wait_for(r"4 vehicles on udp 127\.0\.0\.1:\d+-\d+ \(sysid 1-4\), 2 workers")
     gcss = [Gcs(base + i) for i in range(n)]
     try:
-        for g in gcss:
+        for i, g in enumerate(gcss):
             g.hello()
+            g.ask_streams(target=i + 1)  # nothing but HEARTBEAT is sent unasked (as ArduPilot)
         _collect(gcss, 1.0)
         t0 = {i: g.last("LOCAL_POSITION_NED").time_boot_ms for i, g in enumerate(gcss)}
         wall0 = time.monotonic()
@@ -154,8 +155,9 @@ def test_show_homes_lockstep_duration_and_rerun(run_sitl, tmp_path):
     run.wait_for("lock-step")
     gcss = [Gcs(base + i) for i in range(3)]
     try:
-        for g in gcss:
+        for i, g in enumerate(gcss):
             g.hello()
+            g.ask_streams(target=i + 1)  # nothing but HEARTBEAT is sent unasked (as ArduPilot)
         _collect(gcss, 1.5)
         for i, g in enumerate(gcss):
             lat, lon = ne_to_latlon(47.0, 8.0, -2.0, 4.0 * i)
@@ -165,6 +167,8 @@ def test_show_homes_lockstep_duration_and_rerun(run_sitl, tmp_path):
         # lock-step: the vehicles on both workers share one simulated clock
         clocks = [g.last("LOCAL_POSITION_NED").time_boot_ms for g in gcss]
         assert max(clocks) - min(clocks) <= 250, clocks
+        gcss[0].mav.param_set_send(1, 1, b"NTF_LED_OVERRIDE", 1, mavlink.MAV_PARAM_TYPE_REAL32)  # 0 by default
+        _collect(gcss, 0.2)
         gcss[0].mav.led_control_send(1, 1, 0, 0, 3, [255, 0, 0] + [0] * 21)
     finally:
         for g in gcss:

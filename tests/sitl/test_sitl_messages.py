@@ -125,6 +125,14 @@ def test_led_control_rgb(one):
     world, gcs = one
     gcs.mav.led_control_send(1, 1, 42, 0, 3, [10, 200, 30] + [0] * 21)
     fly(world, gcs, 0.1)
+    assert world.vehicles[1].led_rgb == (0, 0, 0)  # NTF_LED_OVERRIDE 0 by default (ArduPilot): ignored
+    gcs.mav.param_set_send(1, 1, b"NTF_LED_OVERRIDE", 1, mavlink.MAV_PARAM_TYPE_REAL32)
+    fly(world, gcs, 0.1)
+    gcs.mav.led_control_send(1, 1, 42, 0, 4, [9, 8, 7, 0] + [0] * 20)  # the 4-byte form: RGB + rate
+    fly(world, gcs, 0.1)
+    assert world.vehicles[1].led_rgb == (9, 8, 7)
+    gcs.mav.led_control_send(1, 1, 42, 0, 3, [10, 200, 30] + [0] * 21)
+    fly(world, gcs, 0.1)
     assert world.vehicles[1].led_rgb == (10, 200, 30)
     gcs.mav.led_control_send(1, 1, 0, 0, 0, [255] * 24)  # custom_len 0 (blink pattern): ignored
     gcs.mav.led_control_send(2, 1, 0, 0, 3, [1, 2, 3] + [0] * 21)  # another vehicle's

@@ -35,6 +35,7 @@ def test_unsigned_arm_does_nothing_signed_arm_arms(world_factory, make_gcs):
     assert not v.armed and world.endpoints[1].counters.rejected_signature == 5
     signed = make_gcs(port, key=KEY)
     signed.hello()
+    signed.ask_streams()
     signed.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
     signed.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     fly(world, signed, 1.5)
@@ -131,6 +132,7 @@ def test_fuzzed_vehicle_still_flies_and_reports_the_garbage(fuzz_world):
     assert math.isfinite(world.vehicles[1].dyn.state.pos_ned_m[2])
     gcs.log.clear()
     gcs.hello()
+    gcs.ask_streams()
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 5)
     fly(world, gcs, 1.2)
     assert gcs.acks(mavlink.MAV_CMD_DO_SET_MODE)[-1] == mavlink.MAV_RESULT_ACCEPTED

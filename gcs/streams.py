@@ -1,0 +1,128 @@
+"""The telemetry a show needs from every vehicle: asked for by MESSAGE_INTERVAL, and checked.
+
+Stock ArduPilot streams nothing a GCS has not asked for (its SRn_* rates default to 0 over SITL and
+most radios), so the ground station asks for each message it relies on with
+MAV_CMD_SET_MESSAGE_INTERVAL, measures the rate that actually arrives and refuses a vehicle whose rate
+is below what the flight needs, naming the stream. When nothing comes back at all, the likely cause is
+named too: MAVLink 2 signing (a vehicle that signs ignores an unkeyed GCS; a keyed GCS drops what is
+unsigned or signed with another key).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.links import CommandResult, Fleet, Link
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One message the GCS asks for: the rate asked, the least it accepts, and what it is for."""
+
+    name: str
+    msg_id: int
+    hz: float
+    need_hz: float
+    why: str
+    #: False: used when it comes, never refused for (an autopilot may not have it)
+    required: bool = True
+
+
+def show_streams(telemetry_hz: float) -> tuple[Stream, ...]:
+    """The streams a show flight relies on; positions at ``telemetry_hz`` (need: half of it)."""
+    m = mavlink
+    return (
+        Stream("LOCAL_POSITION_NED", m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, telemetry_hz, telemetry_hz / 2,
+               "position for the setpoints and the drift checks"),
+        Stream("SYS_STATUS", m.MAVLINK_MSG_ID_SYS_STATUS, 1.0, 0.4, "battery and pre-arm state"),
+        Stream("GPS_RAW_INT", m.MAVLINK_MSG_ID_GPS_RAW_INT, 1.0, 0.4, "GPS fix"),
+        Stream("HOME_POSITION", m.MAVLINK_MSG_ID_HOME_POSITION, 0.5, 0.0, "the vehicle's home"),
+        Stream("GPS_GLOBAL_ORIGIN", m.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0.5, 0.0, "the EKF origin (local frame zero)"),
+        Stream("EXTENDED_SYS_STATE", m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1.0, 0.4, "landed state", required=False),
+    )
+
+
+class StreamRequests:
+    """Asks every vehicle for ``streams`` and remembers how each vehicle answered."""
+
+    def __init__(self, fleet: Fleet, streams: tuple[Stream, ...]) -> None:
+        self.fleet, self.streams = fleet, streams
+        #: (sysid, stream name) -> the ACK's result name when the vehicle refused the interval
+        self.refused: dict[tuple[int, str], str] = {}
+        self.asked_wall_s = math.inf
+
+    def send(self) -> None:
+        """SET_MESSAGE_INTERVAL for every stream, and REQUEST_MESSAGE for the home and the origin (each
+        retried by the fleet until acknowledged)."""
+        self.asked_wall_s = time.monotonic()
+        for link in self.fleet.links:
+            self._ask(link, 0)
+
+    def _ask(self, link: Link, k: int) -> None:
+        # one SET_MESSAGE_INTERVAL in flight per vehicle (an ACK names only the command): chain them
+        if k >= len(self.streams):
+            for name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
+                msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+                self.fleet.send_command(link.sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, (msg_id,))
+            return
+        s = self.streams[k]
+
+        def done(r: CommandResult, s: Stream = s) -> None:
+            if not r.ok:
+                self.refused[(link.sysid, s.name)] = "no answer" if r.result is None else str(r.error).rsplit(": ", 1)[-1]
+            self._ask(link, k + 1)
+
+        self.fleet.send_command(link.sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (s.msg_id, 1e6 / s.hz), done=done)
+
+    def measure_s(self) -> float:
+        """Wall seconds of arrivals a rate is measured over: long enough for two messages of the slowest stream."""
+        return max(2.0 / s.need_hz for s in self.streams if s.need_hz > 0)
+
+    def wait_measurable(self, timeout_s: float) -> None:
+        """Keep polling until a rate can be measured (``measure_s`` since asked) or ``timeout_s``."""
+        end = self.asked_wall_s + self.measure_s()
+        self.fleet.wait(lambda: time.monotonic() >= end, max(0.0, min(timeout_s, end - time.monotonic())))
+
+
+def rate_hz(link: Link, name: str, window_s: float, now_wall_s: float | None = None) -> float:
+    """Messages of type ``name`` per wall second over the last ``window_s``."""
+    now = time.monotonic() if now_wall_s is None else now_wall_s
+    times = link.state.arrivals.get(name, ())
+    return sum(1 for t in times if now - t <= window_s) / window_s
+
+
+def silence_cause(link: Link) -> str:
+    """Why a vehicle may send nothing we can use: signing, if the link saw signs of it; '' otherwise."""
+    st = link.state
+    if not link.keyed and st.signed_heard:
+        return ("its frames are signed (MAVLink 2 signing) and it ignores unsigned commands: "
+                "give the fleet's key with --signing-key")
+    if link.keyed and st.bad_signature and st.heartbeat_wall_s == -math.inf:
+        return (f"{st.bad_signature} frame(s) dropped as unsigned or signed with another key: "
+                "is it set up with this --signing-key?")
+    return ""
+
+
+def stream_problems(req: StreamRequests, link: Link, now_wall_s: float | None = None) -> tuple[list[str], list[str]]:
+    """(problems, warnings) of one vehicle's streams: each required stream slower than it needs."""
+    problems, warnings = [], []
+    window = req.measure_s()
+    for s in req.streams:
+        got = rate_hz(link, s.name, window, now_wall_s)
+        heard = bool(link.state.arrivals.get(s.name))
+        short = (got < s.need_hz) if s.need_hz > 0 else not heard
+        if not short:
+            continue
+        refused = req.refused.get((link.sysid, s.name))
+        text = (f"{s.name} at {got:.1f} Hz, needs {s.need_hz:g} Hz ({s.why}; asked {s.hz:g} Hz"
+                if s.need_hz > 0 else f"no {s.name} ({s.why}")
+        text += f"; SET_MESSAGE_INTERVAL {refused})" if refused else ")"
+        (problems if s.required else warnings).append(text)
+    cause = silence_cause(link)
+    if problems and cause:
+        problems.insert(0, cause)
+    return problems, warnings
