@@ -202,6 +202,25 @@ def parse_origin(text: str) -> tuple[float, float]:
     return lat, lon
 
 
+def _rehearse_ardupilot(args: argparse.Namespace, binary: Path, rcfg, key: bytes | None, configs: tuple) -> int:
+    """``rehearse --autopilot arducopter:PATH``: ArduPilot SITL instances, wait until armable, fly."""
+    import dataclasses
+
+    from gcs.ardupilot import ArduPilotFleet, wait_armable
+    from gcs.errors import GcsError
+
+    flight_cfg, pre_cfg, link_cfg = configs
+    try:
+        with ArduPilotFleet(binary, args.show_obj, rcfg.base_port) as fleet:
+            _say(f"started {len(fleet.procs)} ArduPilot SITL instance(s) of {binary}; waiting until armable (EKF on GPS)")
+            wait_armable(fleet.addresses(), rcfg.start_timeout_s + 120.0)
+            return _run(args, fleet.addresses(), key, (flight_cfg, dataclasses.replace(pre_cfg), link_cfg),
+                        extra={"rehearsal": {"autopilot": str(binary), "speedup": 1.0}})
+    except GcsError as exc:
+        _say(f"clipswarm rehearse: {exc}")
+        return 1
+
+
 def rehearse_main(argv: list[str]) -> int:
     """``clipswarm rehearse show.json``: start a SITL fleet with the show's homes, fly it, stop it, report."""
     from gcs.errors import ConfigError, GcsError
@@ -216,6 +235,9 @@ def rehearse_main(argv: list[str]) -> int:
 
     p.add_argument("--faults", type=path_arg, help="faults file (JSON lines or specs as clipswarm sitl reads; at_s "
                    "in show seconds), e.g. {\"kind\": \"link_loss\", \"sysid\": 3, \"at_s\": 30, \"duration_s\": 10}")
+    p.add_argument("--autopilot", help="arducopter:PATH: rehearse on N instances of this ArduPilot Copter SITL "
+                   "binary (stock copter.parm, serial0 udpclient to 127.0.0.1, homes from the show, real time) "
+                   "instead of the JSBSim fleet (default)")
     add_options(p, RehearsalConfig)
     args = p.parse_args(argv)
     try:
@@ -223,12 +245,21 @@ def rehearse_main(argv: list[str]) -> int:
             rcfg = build(RehearsalConfig, args)
         except SettingError as exc:
             raise ConfigError(str(exc)) from None
-        configs = _configs(args, rcfg.speedup, "vehicle")
+        binary = None
+        if args.autopilot:
+            from gcs.ardupilot import parse_autopilot
+
+            binary = parse_autopilot(args.autopilot)
+            if args.faults:
+                raise ConfigError("--faults: fault injection needs the JSBSim fleet (not --autopilot)")
+        configs = _configs(args, 1.0 if binary else rcfg.speedup, "wall" if binary else "vehicle")
         key = _load(args, "rehearse")
         faults = read_faults(args.faults) if args.faults else []
     except ConfigError as exc:
         _say(f"clipswarm rehearse: {exc}")
         return 2
+    if binary is not None:
+        return _rehearse_ardupilot(args, binary, rcfg, key, configs)
     n = args.show_obj.drone_count
     with tempfile.TemporaryDirectory(prefix="clipswarm-rehearse-") as tmp:
         control = Path(tmp) / "faults.ctl"
