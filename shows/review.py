@@ -50,17 +50,18 @@ class ReviewConfig:
                                f"(more than {MAX_FRAMES} frames)")
 
 
-def contour_image(formation: Formation, size_px: int = 160) -> np.ndarray:
-    """(size, size, 3) uint8: the formation's contour drawn in its colour on black, drones as dots."""
+def contour_image(formation: Formation, size_px: int = 160, outline: bool = True) -> np.ndarray:
+    """(size, size, 3) uint8: the formation's contour drawn in its colour on black, drones as dots
+    (``outline=False``: the dots only, for a filled formation whose points are not one contour)."""
     from PIL import Image, ImageDraw
 
     img = Image.new("RGB", (size_px, size_px), (0, 0, 0))
     draw = ImageDraw.Draw(img)
     pts = [(float(x) * (size_px - 1), (1 - float(y)) * (size_px - 1)) for x, y in formation.contour]
     rgb = tuple(int(c) for c in formation.colour_rgb)
-    if len(pts) >= 3:
+    if outline and len(pts) >= 3:
         draw.polygon(pts, outline=rgb)
-    r = max(1.5, size_px / 100)
+    r = max(1.5, size_px / 100) if len(pts) <= 200 else 1.0
     for x, y in pts:
         draw.ellipse([x - r, y - r, x + r, y + r], fill=rgb)
     return np.asarray(img)
@@ -230,9 +231,11 @@ class ShowRecorder:
         for name, span in (show.meta.get("segments_s") or {}).items():
             if isinstance(span, list) and len(span) == 2:
                 entries.append((float(span[0]), "DEBUG", f"{name} begins"))
-        for f in show.formations:
+        fills = show.meta.get("fill") if isinstance(show.meta.get("fill"), list) else []
+        for k, f in enumerate(show.formations):
             rec.set_time(TIMELINE, duration=f.t_start_s)
-            img = contour_image(f)
+            solid = k < len(fills) and isinstance(fills[k], dict) and fills[k].get("fill") == "solid"
+            img = contour_image(f, size_px=320 if solid else 160, outline=not solid)
             rec.log("formation/image", rr.Image(img))
             rec.log("formation/word", rr.Points2D([[6, 10]], radii=0.1, colors=[(255, 255, 255)],
                                                   labels=[f"{f.word}: {f.prompt}"], show_labels=True))
