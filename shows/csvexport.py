@@ -69,7 +69,8 @@ def sample_times(duration_s: float, dt_s: float) -> np.ndarray:
 
 def _phases(show: Show) -> tuple[float, float, float]:
     """End of takeoff, start of the return over the landing grid, start of the final descent (s)."""
-    seg = show.meta.get("segments_s") if isinstance(show.meta.get("segments_s"), dict) else {}
+    raw = show.meta.get("segments_s")
+    seg: dict = raw if isinstance(raw, dict) else {}
     takeoff_end = float(seg["takeoff"][1]) if "takeoff" in seg else 0.0
     ret = float(seg["landing"][0]) if "landing" in seg else show.duration_s
     descent = ret

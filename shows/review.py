@@ -231,7 +231,8 @@ class ShowRecorder:
         for name, span in (show.meta.get("segments_s") or {}).items():
             if isinstance(span, list) and len(span) == 2:
                 entries.append((float(span[0]), "DEBUG", f"{name} begins"))
-        fills = show.meta.get("fill") if isinstance(show.meta.get("fill"), list) else []
+        raw = show.meta.get("fill")
+        fills: list = raw if isinstance(raw, list) else []
         for k, f in enumerate(show.formations):
             rec.set_time(TIMELINE, duration=f.t_start_s)
             solid = k < len(fills) and isinstance(fills[k], dict) and fills[k].get("fill") == "solid"
