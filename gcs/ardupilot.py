@@ -138,14 +138,20 @@ class ArduPilotFleet:
 
 
 def wait_armable(addresses: list, timeout_s: float) -> None:
-    """Listen on the fleet's addresses until every vehicle reports its pre-arm checks passing
-    (SYS_STATUS, asked for by SET_MESSAGE_INTERVAL) and a 3D fix; GcsError naming who is not, at ``timeout_s``."""
+    """Listen on the fleet's addresses until every vehicle can be armed in GUIDED: its pre-arm checks
+    pass (SYS_STATUS), it has a 3D fix (GPS_RAW_INT) and its EKF has a position (LOCAL_POSITION_NED,
+    which ArduPilot sends only once the EKF uses GPS, some 20 s after its pre-arm bit is first set:
+    STABILIZE arms without a position, GUIDED does not). Each is asked for by SET_MESSAGE_INTERVAL.
+    GcsError naming who is not ready, at ``timeout_s``."""
     import time
 
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from gcs.errors import GcsError
     from gcs.links import Fleet
+
+    def ready(st) -> bool:
+        return bool(st.prearm_ok and st.gps_fix >= 3 and st.pos_ned_m is not None)
 
     with Fleet(addresses) as fleet:
         end = time.monotonic() + timeout_s
@@ -154,11 +160,15 @@ def wait_armable(addresses: list, timeout_s: float) -> None:
             for link in fleet.links:
                 if link.sysid not in asked and link.state.heartbeat_wall_s > -math.inf:
                     asked.add(link.sysid)
-                    for msg_id in (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT):
+                    for msg_id in (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                   mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
                         fleet.send_command(link.sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6))
-            if all(lk.state.prearm_ok and lk.state.gps_fix >= 3 for lk in fleet.links):
+            if all(ready(lk.state) for lk in fleet.links):
                 return
             fleet.poll(0.1)
-        late = [lk.sysid for lk in fleet.links if not (lk.state.prearm_ok and lk.state.gps_fix >= 3)]
-        raise GcsError(f"ArduPilot SITL vehicle(s) {late} not armable after {timeout_s:g} s: "
-                       + (fleet.link(late[0]).state.last_text(prefix="PreArm") or "no PreArm text heard"))
+        late = [lk for lk in fleet.links if not ready(lk.state)]
+        st = late[0].state
+        why = ("no heartbeat" if st.heartbeat_wall_s == -math.inf
+               else st.last_text(prefix="PreArm") or ("no position estimate (LOCAL_POSITION_NED) yet"
+                                                       if st.prearm_ok and st.gps_fix >= 3 else "no PreArm text heard"))
+        raise GcsError(f"ArduPilot SITL vehicle(s) {[lk.sysid for lk in late]} not armable after {timeout_s:g} s: {why}")

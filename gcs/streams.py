@@ -82,10 +82,37 @@ class StreamRequests:
         """Wall seconds of arrivals a rate is measured over: long enough for two messages of the slowest stream."""
         return max(2.0 / s.need_hz for s in self.streams if s.need_hz > 0)
 
+    def measurable_at(self, link: Link) -> float:
+        """Wall time from which ``link``'s rates can be judged: ``measure_s`` after the later of the
+        request and the first arrival of its slowest-starting required stream (an autopilot may start a
+        stream only later, as ArduPilot starts LOCAL_POSITION_NED once its EKF has a position)."""
+        start = self.asked_wall_s
+        for s in self.streams:
+            if s.required and s.need_hz > 0:
+                times = link.state.arrivals.get(s.name)
+                first = next((t for t in times or () if t >= self.asked_wall_s), None)
+                if first is None:
+                    return math.inf
+                start = max(start, first)
+        return start + self.measure_s()
+
     def wait_measurable(self, timeout_s: float) -> None:
-        """Keep polling until a rate can be measured (``measure_s`` since asked) or ``timeout_s``."""
-        end = self.asked_wall_s + self.measure_s()
-        self.fleet.wait(lambda: time.monotonic() >= end, max(0.0, min(timeout_s, end - time.monotonic())))
+        """Keep polling until every vehicle's rates can be measured (``measurable_at``), or ``measure_s``
+        after asking where a stream has not come at all, or ``timeout_s``, whichever is first."""
+        cap = time.monotonic() + timeout_s
+        floor = self.asked_wall_s + self.measure_s()
+
+        def done() -> bool:
+            now = time.monotonic()
+            return now >= floor and all(now >= self.measurable_at(lk) or not self._any_since_asked(lk)
+                                        for lk in self.fleet.links)
+
+        self.fleet.wait(done, max(0.0, cap - time.monotonic()))
+
+    def _any_since_asked(self, link: Link) -> bool:
+        """Whether any asked required stream has begun on ``link`` (else waiting longer would not help)."""
+        return any(t >= self.asked_wall_s for s in self.streams if s.required and s.need_hz > 0
+                   for t in link.state.arrivals.get(s.name, ()))
 
 
 def rate_hz(link: Link, name: str, window_s: float, now_wall_s: float | None = None) -> float:
