@@ -138,3 +138,17 @@ def test_web_serves_a_browser_viewer_until_ctrl_c(tmp_path: Path) -> None:
         if p.poll() is None:
             p.kill()
             p.communicate()
+
+
+def test_a_filled_formation_image_is_dots_only() -> None:
+    """A solid fill's points are not one contour: its image draws the drones, no polygon through them."""
+    from shows.model import Formation
+    from shows.review import contour_image
+
+    f = Formation(word="x", prompt="", colour="red", colour_rgb=(255, 0, 0), scorer="", score=0.0,
+                  contour=np.array([[0.1, 0.1], [0.9, 0.1], [0.5, 0.9]]), t_start_s=0.0, t_end_s=1.0)
+    lit_outline = int((contour_image(f)[..., 0] > 0).sum())
+    lit_dots = int((contour_image(f, outline=False)[..., 0] > 0).sum())
+    assert lit_dots < lit_outline / 3  # three dots against three dots plus three long edges
+    mid = (int(0.9 * 159), int(0.5 * 159))  # the middle of the bottom edge
+    assert contour_image(f)[mid][0] > 0 and contour_image(f, outline=False)[mid][0] == 0
