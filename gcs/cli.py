@@ -173,7 +173,7 @@ def fly_main(argv: list[str]) -> int:
     p.add_argument("--clock", choices=("wall", "vehicle"), default=FlightConfig.clock,
                    help="show clock: wall, or follow the vehicles' clocks (default: %(default)s)")
     p.add_argument("--origin", help="show origin LAT,LON (default: the show's, else fitted to the homes)")
-    args = p.parse_args(argv)
+    args = p.parse_args(glue_negative(argv, ("--origin",)))
     try:
         configs = _configs(args, args.speedup, args.clock)
         key = _load(args, "fly")
@@ -187,6 +187,22 @@ def fly_main(argv: list[str]) -> int:
 
 #: the fleet's own output lines repeated after a rehearsal (the SITL is a separate program: it speaks text)
 FLEET_NOTICE_WORDS = ("fault", "failsafe", "crash")
+
+
+def glue_negative(argv: list[str] | None, flags: tuple[str, ...]) -> list[str] | None:
+    """``--origin -35.3,149.1`` -> ``--origin=-35.3,149.1``: argparse takes a value that starts with
+    '-' and is not a plain number for an option, so a southern or western LAT,LON needed the '='."""
+    if argv is None:
+        return None
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in flags and i + 1 < len(argv) and argv[i + 1].startswith("-") and argv[i + 1][1:2].isdigit():
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 
 
 def parse_origin(text: str) -> tuple[float, float]:

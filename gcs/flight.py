@@ -185,7 +185,7 @@ class Flight:
         """One control step at show time ``self.t``."""
         cfg, t = self.cfg, self.t
         pos, vel, age, alive = self._live()
-        plan_pos, plan_vel, _ = self.sampler.state(t)
+        plan_pos, plan_vel, plan_acc = self.sampler.state(t)
         self.roles.links(alive)
         self.roles.abort(pos)
         self.record.aborted = self.roles.aborted
@@ -214,9 +214,11 @@ class Flight:
         send_vel = np.where(follow[:, None], corr.vel_enu_m_s, target_vel)
         ned_pos = self.frame.enu_to_ned(np.arange(self.n), send_pos)
         ned_vel = self.frame.vel_enu_to_ned(send_vel)
+        # the plan's acceleration only where the plan is what is sent (not ORCA's or the abort's)
+        ned_acc = self.frame.vel_enu_to_ned(np.where(follow[:, None] | (roles == Role.ABORT)[:, None], 0.0, plan_acc))
         ms = int((self._mono() - self._wall0) * 1000)
         for i in np.flatnonzero(commanded):
-            self.fleet.links[i].setpoint(ms, ned_pos[i], ned_vel[i])
+            self.fleet.links[i].setpoint(ms, ned_pos[i], ned_vel[i], ned_acc[i] if cfg.accel_ff else None)
             self.record.setpoints_sent += 1
         self._leds(t)
         self._separation(t, pos, airborne)

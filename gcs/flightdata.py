@@ -49,6 +49,10 @@ class FlightConfig:
     """The show clock starts this long before the first takeoff command."""
     takeoff_lead_s: float = bounded(3.0, ge=0, le=30, unit="s")
     """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up (ArduPilot 4.5 takes about 3 s from the takeoff ACK to leaving the ground), so it is where the plan says when setpoints take over."""
+    accel_ff: bool = True
+    """Send the plan's acceleration with each setpoint (SET_POSITION_TARGET_LOCAL_NED acceleration
+    feed-forward): ArduPilot's position controller shapes its target with jerk limits (PSC_JERK_*) and
+    lags a trajectory whose acceleration it has to find itself. Off: position + velocity only."""
     drift_flag_m: float = bounded(3.0, gt=0, le=1000, unit="m")
     """Tracking error that raises a drift flag (Skybrush SHOW_MAX_XY_ERR)."""
     drift_land_m: float = bounded(10.0, gt=0, le=1000, unit="m")

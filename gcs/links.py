@@ -45,6 +45,8 @@ CMD_NAMES = {
 }
 #: type_mask for position + velocity feed-forward (accelerations, yaw and yaw rate ignored)
 MASK_POS_VEL = 0b0000_1101_1100_0000
+#: type_mask for position + velocity + acceleration feed-forward (yaw and yaw rate ignored)
+MASK_POS_VEL_ACC = 0b0000_1100_0000_0000
 
 
 _URL = re.compile(r"^(udpout|udpin|tcp|tcpin):([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
@@ -318,13 +320,15 @@ class Link:
         """PARAM_REQUEST_READ by name."""
         self.mav.param_request_read_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), -1)
 
-    def setpoint(self, boot_ms: int, pos_ned_m: Iterable[float], vel_ned_m_s: Iterable[float]) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED: position + velocity feed-forward, local NED."""
+    def setpoint(self, boot_ms: int, pos_ned_m: Iterable[float], vel_ned_m_s: Iterable[float],
+                 acc_ned_m_s2: Iterable[float] | None = None) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: position + velocity (+ acceleration) feed-forward, local NED."""
         x, y, z = (float(v) for v in pos_ned_m)
         vx, vy, vz = (float(v) for v in vel_ned_m_s)
+        ax, ay, az = (0.0, 0.0, 0.0) if acc_ned_m_s2 is None else (float(v) for v in acc_ned_m_s2)
         self.mav.set_position_target_local_ned_send(
             boot_ms & 0xFFFFFFFF, self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_FRAME_LOCAL_NED,
-            MASK_POS_VEL, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, 0.0, 0.0,
+            MASK_POS_VEL if acc_ned_m_s2 is None else MASK_POS_VEL_ACC, x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0,
         )
 
     def led(self, rgb: Iterable[int]) -> None:

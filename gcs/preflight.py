@@ -145,7 +145,6 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
         for c in checks:
             c.problems.append(f"the fleet has {len(fleet)} vehicles, the show {n} drones")
     homes_show = np.array([d.home_m for d in show.drones], dtype=np.float64)
-    heading = show.frame.heading_deg
     extra_warnings: list[str] = []
     for c, link in zip(checks, fleet.links, strict=True):
         st = link.state

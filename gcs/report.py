@@ -10,6 +10,7 @@ achieved rate and period, and every event.
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -71,8 +72,10 @@ def led_timing(show: Show, rec: FlightRecord) -> dict:
 
     Every keyframe whose colour differs from the previous one counts: a hard switch must show its
     colour at its time, a fade must have arrived there. The delay is that of the first LED_CONTROL
-    carrying exactly that colour, searched from one tick before a switch, or from halfway through a
-    fade (a slow fade rounds to its final colour early: arriving early counts as on time).
+    carrying that colour, searched from one tick before a switch, or from halfway through a fade (a
+    slow fade rounds to its final colour early: arriving early counts as on time), up to the next
+    keyframe (later is missed). A switch must match exactly; a fade within one tick's colour step
+    (+1 for rounding), since ticks need not fall on the keyframe.
     """
     sent: dict[int, list[tuple[float, tuple[int, int, int]]]] = {}
     for t, i, r, g, b in rec.led_sent:
@@ -87,9 +90,17 @@ def led_timing(show: Show, rec: FlightRecord) -> dict:
             tk = float(lp.t_s[k])
             if np.array_equal(lp.rgb[k], lp.rgb[k - 1]) or not t_first <= tk <= t_end - 1.0:
                 continue
-            want = tuple(int(c) for c in lp.rgb[k])
-            start = 0.5 * (tk + float(lp.t_s[k - 1])) if lp.fade[k] else tk - tick - 1e-9
-            hit = [t for t, c in mine if t >= start and c == want]
+            want = np.asarray(lp.rgb[k], dtype=np.int64)
+            t_prev = float(lp.t_s[k - 1])
+            start = 0.5 * (tk + t_prev) if lp.fade[k] else tk - tick - 1e-9
+            # a fade is sampled once a tick: the colour sent nearest its end may be a tick's step short
+            tol = 0
+            if lp.fade[k]:
+                step = np.abs(want - np.asarray(lp.rgb[k - 1], dtype=np.int64)).max() * tick / max(tk - t_prev, tick)
+                tol = 1 + int(math.ceil(step))
+            # a colour first sent after the next keyframe was missed (the same colour may come back later)
+            stop = float(lp.t_s[k + 1]) + tick if k + 1 < len(lp.t_s) else math.inf
+            hit = [t for t, c in mine if start <= t <= stop and np.abs(np.asarray(c) - want).max() <= tol]
             if hit:
                 delays.append(max(0.0, hit[0] - tk))
             else:

@@ -102,6 +102,22 @@ def _check_flags(args: argparse.Namespace) -> None:
         _number(flag, getattr(args, flag[2:].replace("-", "_")), spec.lo, spec.hi, spec.unit)
 
 
+def glue_negative(argv: list[str] | None, flags: tuple[str, ...]) -> list[str] | None:
+    """``--origin -35.3,149.1`` -> ``--origin=-35.3,149.1``: argparse takes a value that starts with
+    '-' and is not a plain number for an option, so a southern or western LAT,LON needed the '='."""
+    if argv is None:
+        return None
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in flags and i + 1 < len(argv) and argv[i + 1].startswith("-") and argv[i + 1][1:2].isdigit():
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def _origin_flag(text: str) -> Origin:
     from sitl.homes import check_origin
 
@@ -202,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         if parent_is_gone():
             print("clipswarm sitl: the process that started the fleet is gone", file=sys.stderr)
             return 1
-    args = _parser().parse_args(argv)
+    args = _parser().parse_args(glue_negative(argv, ("--origin",)))
     say = (lambda s: None) if args.quiet else (lambda s: print(f"sitl: {s}", flush=True))
     try:
         cfg, homes, origin, key, faults = _config(args)

@@ -70,9 +70,10 @@ class VehicleConfig:
     max_accel_z_m_s2: float = 1.0
     #: PILOT_SPEED_UP 250 cm/s
     takeoff_speed_m_s: float = 2.5
-    #: from the takeoff ACK to leaving the ground (ArduPilot's spool-up and throttle ramp, about 3 s in
-    #: its SITL; not a parameter of ArduPilot's)
-    takeoff_spool_s: float = 2.5
+    #: from the takeoff ACK until the climb starts (ArduPilot 4.5.7 SITL: 2.9 s from the ACK to 0.3 m up, ours
+    #: 2.1 s + the climb to 0.3 m, measured by bench/ardupilot_compare.py; ArduPilot spools its motors, then
+    #: ramps the throttle until it leaves the ground; not a parameter of ArduPilot's)
+    takeoff_spool_s: float = 2.1
     land_speed_m_s: float = 0.5
     #: descend at max_speed_down_m_s above this height, at land_speed_m_s below it
     land_slow_alt_m: float = 10.0

@@ -455,7 +455,7 @@ class Endpoint:
         v = self.vehicle
         s = v.dyn.state
         vn, ve, vd = s.vel_ned_m_s
-        hdg = int(((math.degrees(s.yaw_rad) + 360.0) % 360.0)) % 360
+        hdg = int((math.degrees(s.yaw_rad) + 360.0) % 360.0) % 360
         throttle = int(max(0.0, min(100.0, 100.0 * v.ctrl.thrust_n / (4 * v.cfg.airframe.rotor_max_thrust_n)))) \
             if v.armed else 0
         _, _, alt = v.est_latlon_alt()
