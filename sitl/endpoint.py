@@ -123,14 +123,18 @@ class Endpoint:
     """MAVLink endpoint bound to ``host:port`` for ``vehicle``; call ``poll`` and ``tick`` every step."""
 
     def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None,
-                 signing_state_dir: str | Path | None = None) -> None:
+                 signing_state_dir: str | Path | None = None, udp_client: bool = False) -> None:
         self.vehicle = vehicle
         self.port = port
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
-        self.sock.bind((host, port))
+        # udp_client: as ArduPilot's --serial0 udpclient:HOST:PORT, send to HOST:PORT from the start (a GCS
+        # listening there with udpin:) from a port of our own; otherwise listen on HOST:PORT
+        self.sock.bind((host, 0) if udp_client else (host, port))
         self.sock.setblocking(False)
-        self.peers: list[tuple[str, int]] = []
+        #: a peer that is always sent to and never expires (udp_client), else None
+        self.fixed_peer: tuple[str, int] | None = (host, port) if udp_client else None
+        self.peers: list[tuple[str, int]] = [self.fixed_peer] if self.fixed_peer else []
         self._peer_seen: dict[tuple[str, int], float] = {}
         self.link_down = False
         #: probability of dropping each datagram in and out (packet_loss fault); deterministic per vehicle
@@ -273,9 +277,11 @@ class Endpoint:
 
     def _learn_peer(self, addr: tuple[str, int]) -> None:
         now = time.monotonic()
+        if addr == self.fixed_peer:
+            return
         if addr not in self._peer_seen:
             if len(self.peers) >= MAX_PEERS:
-                oldest = min(self.peers, key=lambda p: self._peer_seen[p])
+                oldest = min((p for p in self.peers if p != self.fixed_peer), key=lambda p: self._peer_seen[p])
                 self.peers.remove(oldest)
                 del self._peer_seen[oldest]
             self.peers.append(addr)
@@ -283,7 +289,7 @@ class Endpoint:
 
     def _expire_peers(self) -> None:
         now = time.monotonic()
-        for p in [p for p in self.peers if now - self._peer_seen[p] > PEER_TIMEOUT_S]:
+        for p in [p for p in self.peers if p != self.fixed_peer and now - self._peer_seen[p] > PEER_TIMEOUT_S]:
             self.peers.remove(p)
             del self._peer_seen[p]
 

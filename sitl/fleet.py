@@ -33,6 +33,9 @@ class FleetConfig:
     drones: int = 1
     base_port: int = 14550
     host: str = "127.0.0.1"
+    #: vehicle i sends to host:(base_port + i) from boot, where a GCS listens (``udpin:``), as ArduPilot
+    #: SITL's ``--serial0 udpclient:127.0.0.1:PORT``; False: it listens there (a GCS's ``udpout:``)
+    udp_client: bool = False
     #: simulated seconds per wall second; 0 = as fast as the CPU allows
     speedup: float = 1.0
     #: workers wait for each other every SimConfig.frame_s, so every vehicle shares one simulated clock
@@ -67,7 +70,7 @@ def make_specs(cfg: FleetConfig, homes: list[tuple[float, float]] | None) -> lis
     if homes is not None and len(homes) < cfg.drones:
         raise ConfigError(f"{len(homes)} homes for {cfg.drones} drones")
     homes = homes or grid_homes(cfg.drones, cfg.spacing_m)
-    return [VehicleSpec(i, i + 1, cfg.base_port + i, homes[i]) for i in range(cfg.drones)]
+    return [VehicleSpec(i, i + 1, cfg.base_port + i, homes[i], cfg.udp_client) for i in range(cfg.drones)]
 
 
 # ---------------------------------------------------------------------- worker process

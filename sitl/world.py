@@ -29,6 +29,8 @@ class VehicleSpec:
     sysid: int
     port: int
     home_ne_m: tuple[float, float]
+    #: True: ``port`` is the GCS's, sent to from the start (ArduPilot's ``--serial0 udpclient:127.0.0.1:PORT``)
+    udp_client: bool = False
 
 
 class SimulatedCrash(RuntimeError):
@@ -90,7 +92,7 @@ class World:
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
                 try:
-                    ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir)
+                    ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client)
                 except OSError as exc:
                     raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
                                       f"{exc.strerror or exc}") from exc

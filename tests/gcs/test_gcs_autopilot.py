@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.cli import glue_negative, parse_origin
 from gcs.flightdata import FlightConfig, Role
 from gcs.links import MASK_POS_VEL, MASK_POS_VEL_ACC, Fleet, LinkConfig
-from gcs.preflight import PreflightConfig
+from gcs.preflight import PreflightConfig, run_preflight
 from gcs.session import Outputs, fly_show
 from gcs.streams import Stream, StreamRequests, show_streams, stream_problems
 from sitl import cli as sitl_cli
@@ -53,6 +53,19 @@ def test_streams_asked_and_a_missing_one_refused_by_name(free_ports) -> None:
     assert problems[0].startswith("BATTERY_STATUS at 0.0 Hz, needs 0.5 Hz (cell voltages; asked 1 Hz")
     assert "SET_MESSAGE_INTERVAL UNSUPPORTED" in problems[0]
     assert warnings == []
+
+
+@pytest.mark.parametrize("kind", ["udpout", "udpin"])
+def test_fleet_connection_kinds_against_the_sitl(free_ports, kind: str) -> None:
+    """udpout: we speak first to the vehicle's port (clipswarm sitl); udpin: the vehicle sends to ours
+    from boot (ArduPilot SITL's --serial0 udpclient:127.0.0.1:PORT). Both pass the whole pre-flight."""
+    show = line_show(2)
+    base = free_ports(2)
+    with SitlThread(_homes(show), base, SPEEDUP, udp_client=kind == "udpin"), \
+            Fleet([(kind, "127.0.0.1", base + i) for i in range(2)], config=FAST_LINKS) as fleet:
+        pre = run_preflight(fleet, show)
+    assert pre.ok, pre.table()
+    assert [c.home_error_m < 0.3 for c in pre.vehicles] == [True, True]
 
 
 def _flown(show, base, **cfg):
