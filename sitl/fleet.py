@@ -82,6 +82,7 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
     from sitl.world import World
 
     die_with_parent(signal.SIGTERM)  # a runner killed by -9 takes its workers with it (they save and go)
+    runner_pid = os.getppid()
 
     try:
         world = World(specs, cfg.origin, cfg.vehicle, cfg.sim, key, cfg.host, cfg.signing_state_dir)
@@ -99,6 +100,11 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
     except (BrokenPipeError, EOFError, ConnectionResetError):
         pass  # the fleet runner is gone; close the sockets and go
     finally:
+        # stopping (or orphaned): release a worker still waiting for this one at the lock-step
+        # barrier at once, instead of after its 10 s timeout (a runner killed by -9 sends every
+        # worker SIGTERM; the one that stops first must not hold the other back)
+        if barrier is not None and (stop_evt.is_set() or os.getppid() != runner_pid):
+            barrier.abort()
         world.close()
 
 
