@@ -130,13 +130,17 @@ def main(argv: list[str] | None = None) -> int:
         base = baseline_score(scorer, result.prompt, result.colour_rgb, cfg.drones)
         rows.append({"word": result.word, "colour": result.colour, "colour_rgb": list(COLOURS[result.colour]),
                      "best": best, "p_w": p_w, "baseline_5_shapes": base, "seconds": dt,
-                     "points": result.points.tolist(), "prompt": result.prompt})
+                     "points": result.points.tolist(), "prompt": result.prompt, "anchor": result.anchor})
         print(f"{word:<12}{result.colour:<9}{best[0]:7.3f}{best[mid - 1]:7.3f}{best[-1]:7.3f}{100 * p_w:8.2f}{base:9.3f}{dt:8.1f}", flush=True)
-    aoi = float(np.mean([r["p_w"] for r in rows]))
+    # P_w is a ratio to the first iteration's best: undefined where a penalty (legibility guard, trust
+    # region) pushes that best to zero or below, so those words are left out of the AoI and counted
+    defined = [r["p_w"] for r in rows if r["best"][0] > 0]
+    aoi = float(np.mean(defined)) if defined else float("nan")
     rate = evals / search_s
     bare, pipe = pipeline_vs_bare(scorer, cfg.population)
     wins = sum(r["best"][-1] > r["baseline_5_shapes"] for r in rows)
-    print(f"\nAoI (average improvement it=1 -> it={cfg.iterations}): {100 * aoi:.2f} %   (paper, ViT-B-32/openai: 10.15 %)")
+    print(f"\nAoI (average improvement it=1 -> it={cfg.iterations}): {100 * aoi:.2f} % over {len(defined)} of "
+          f"{len(rows)} words   (paper, ViT-B-32/openai: 10.15 %)")
     print(f"seconds per word: {search_s / len(rows):.2f}   evaluations: {evals}   pipeline: {rate:.0f} evaluations/s")
     print(f"N={cfg.population} formations, alternating rounds: bare encoder {bare:.0f} images/s, "
           f"render+encode {pipe:.0f} images/s, ratio {pipe / bare:.2f}")

@@ -12,6 +12,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from planner.alpha import alpha_shape_rings, contour_ring
+from planner.contour import fit_centred
 
 WHITE = (255, 255, 255)
 
@@ -75,6 +76,28 @@ def render_polygon(ring: np.ndarray, rgb: tuple[int, int, int], size: int) -> np
     img = Image.new("RGB", (size, size), WHITE)
     ImageDraw.Draw(img).polygon([tuple(p) for p in Canvas(size).to_pixels(np.asarray(ring)).tolist()], fill=tuple(rgb))
     return np.asarray(img)
+
+
+#: Share of a normalised mask's side that a shape's longer side spans (:func:`normalised_mask`).
+MASK_SPAN = 0.9
+
+
+def normalised_mask(ring: np.ndarray, size_px: int = 64, mirror: bool = False) -> np.ndarray:
+    """A closed polygon (K, 2) in any frame (y up) filled into a (size, size) bool mask with its
+    position and size taken out: bounding box centred, longer side :data:`MASK_SPAN` of the side.
+    Two shapes compared this way differ by their form alone (a thin spike that widens the box shrinks
+    everything else, as it does to the eye)."""
+    pts = np.asarray(ring, dtype=np.float64)
+    if float((pts.max(axis=0) - pts.min(axis=0)).max()) <= 0:
+        return np.zeros((size_px, size_px), dtype=bool)
+    pts = fit_centred(pts, MASK_SPAN)
+    if mirror:
+        pts[:, 0] = 1.0 - pts[:, 0]
+    px = pts[:, 0] * size_px
+    py = (1.0 - pts[:, 1]) * size_px
+    img = Image.new("L", (size_px, size_px), 0)
+    ImageDraw.Draw(img).polygon(list(zip(px.tolist(), py.tolist(), strict=True)), fill=255)
+    return np.asarray(img) >= 128
 
 
 def render_formations(

@@ -14,7 +14,7 @@ from planner.alpha import contour_ring, effective_alpha
 from planner.colours import COLOURS
 from planner.contour import gap_ratio, resample_closed
 from planner.errors import InvalidInput
-from planner.render import render_contours, solid_colour_images
+from planner.render import normalised_mask, render_contours, solid_colour_images
 from planner.scorers import Scorer
 from planner.search import IterationRecord, SearchConfig, SearchOutcome, run_search
 
@@ -65,11 +65,6 @@ def make_prompt(colour: str, word: str) -> str:
 TRUST_WEIGHT = 10.0
 
 
-def shape_masks(images: np.ndarray) -> np.ndarray:
-    """Filled pixels of rendered formations (B, H, W, 3) uint8 on white: (B, H·W) bool."""
-    return (images != 255).any(axis=-1).reshape(len(images), -1)
-
-
 def mask_iou(masks: np.ndarray, anchor: np.ndarray) -> np.ndarray:
     """IoU (B,) of each mask (B, P) bool with one anchor mask (P,) bool."""
     inter = np.count_nonzero(masks & anchor, axis=1)
@@ -92,15 +87,17 @@ def clip_objective(
     Each formation is drawn as the one polygon its drones will fly, so the score belongs to the
     shape the show ends up with. With ``min_gap`` > 0, a contour on which ``drones`` evenly spaced
     drones would crowd (:func:`planner.contour.gap_ratio` below ``min_gap``) loses the shortfall.
-    With an ``anchor_mask`` (size·size bool, see :func:`shape_masks`) and ``trust_iou`` > 0, a
-    formation whose filled shape overlaps the anchor's by less than ``trust_iou`` loses
-    :data:`TRUST_WEIGHT` × the shortfall: the search refines the anchor instead of leaving it.
+    With an ``anchor_mask`` (size·size bool, the anchor's contour through
+    :func:`planner.render.normalised_mask`) and ``trust_iou`` > 0, a formation whose shape — compared
+    the same way, position and size taken out — overlaps the anchor's by less than ``trust_iou``
+    loses :data:`TRUST_WEIGHT` × the shortfall: the search refines the anchor instead of leaving it.
     With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
     current one (torch releases the GIL), so rendering hides behind the forward pass.
     """
     text = scorer.encode_texts([prompt])[0]
     size, step = scorer.image_size, scorer.batch_size
     trust = anchor_mask is not None and trust_iou > 0
+    blank = np.zeros(size * size, dtype=bool)
 
     def draw(points: np.ndarray, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         images, rings = render_contours(points, alphas, rgb, size)
@@ -109,7 +106,8 @@ def clip_objective(
             ratios = np.array([gap_ratio(r, drones) if r is not None else 0.0 for r in rings])
             penalty = np.maximum(0.0, min_gap - ratios)
         if trust:
-            penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(shape_masks(images), anchor_mask))
+            masks = np.stack([normalised_mask(r, size).reshape(-1) if r is not None else blank for r in rings])
+            penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(masks, anchor_mask))
         return images, penalty
 
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
@@ -206,7 +204,8 @@ class ShapeResult:
 
 @dataclass(frozen=True)
 class Anchor:
-    """The outline the search refines: a formation (M, 2) at its α, its mask, and where it came from
+    """The outline the search refines: a formation (M, 2) at its α, its normalised mask (size·size
+    bool, :func:`planner.render.normalised_mask`), and where it came from
     (``source``: "library" = the word's own outline, "clip" = the library outline CLIP scored best;
     ``word``: the library word it was drawn for)."""
 
@@ -237,10 +236,10 @@ def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int
         objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones)
         k = int(np.argmax(objective(points, alphas)))
         source, owner = "clip", load_library()[1][k]
-    images, _ = render_contours(points[k : k + 1], alphas[k : k + 1], rgb, scorer.image_size)
-    mask = shape_masks(images)[0]
-    if not mask.any():  # cannot happen for a library outline (it has an area); never anchor on nothing
+    ring = contour_ring(points[k], float(alphas[k]))
+    if ring is None:  # cannot happen for a library outline (it has an area); never anchor on nothing
         return None
+    mask = normalised_mask(ring, scorer.image_size).reshape(-1)
     return Anchor(points[k].copy(), float(alphas[k]), mask, source, owner)
 
 

@@ -2,7 +2,7 @@
 
 A formation's contour and every reserved silhouette (the ``eval`` split: sets never used for
 training or model selection) are normalised the same way (bounding box centred, longer side
-scaled to :data:`SPAN`) and filled into masks; the score of a word is the best mask IoU over that
+scaled to :data:`planner.render.MASK_SPAN`) and filled into masks; the score of a word is the best mask IoU over that
 word's silhouettes, mirror images included. The judge ranks the candidate words by that score:
 a formation is *recognised* when its own word ranks first among the candidates, and *close* when
 it ranks in the top five.
@@ -18,28 +18,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from PIL import Image, ImageDraw
 
-from planner.contour import fit_centred
+from planner.render import normalised_mask
 
-#: Side of the judge's masks in pixels and the share of it the longer side of a shape spans.
+__all__ = ["MASK_PX", "SilhouetteJudge", "Verdict", "normalised_mask", "summarise"]
+
+#: Side of the judge's masks in pixels (the longer side of a shape spans planner.render.MASK_SPAN of it).
 MASK_PX = 64
-SPAN = 0.9
-
-
-def normalised_mask(ring: np.ndarray, size_px: int = MASK_PX, mirror: bool = False) -> np.ndarray:
-    """A closed polygon (K, 2) in any frame (y up) filled into a (size, size) bool mask, centred, longer side ``SPAN``."""
-    pts = np.asarray(ring, dtype=np.float64)
-    if float((pts.max(axis=0) - pts.min(axis=0)).max()) <= 0:
-        return np.zeros((size_px, size_px), dtype=bool)
-    pts = fit_centred(pts, SPAN)
-    if mirror:
-        pts[:, 0] = 1.0 - pts[:, 0]
-    px = pts[:, 0] * size_px
-    py = (1.0 - pts[:, 1]) * size_px
-    img = Image.new("L", (size_px, size_px), 0)
-    ImageDraw.Draw(img).polygon(list(zip(px.tolist(), py.tolist(), strict=True)), fill=255)
-    return np.asarray(img) >= 128
 
 
 @dataclass

@@ -11,27 +11,28 @@ import pytest
 
 from clipswarm.cli import main
 from planner.errors import InvalidInput
-from planner.render import render_contours
+from planner.render import normalised_mask
 from planner.scorers import create_scorer
 from planner.search import SearchConfig
-from planner.shape import mask_iou, normalise_word, search_shape_outcome, shape_masks, word_stem
+from planner.shape import mask_iou, normalise_word, search_shape_outcome, word_stem
 
 SMALL = dict(population=40, iterations=4, n_best=5, drones=24)
 FLAGS = ["--population", "20", "--iterations", "2", "--n-best", "4", "--no-progress"]
 
 
 def _mask(points: np.ndarray, size: int) -> np.ndarray:
-    images, _ = render_contours(points[None], np.array([0.0]), (255, 0, 0), size)
-    return shape_masks(images)[0]
+    """The normalised mask of the polygon through ``points`` in order (what the trust region compares)."""
+    return normalised_mask(points, size).reshape(-1)
 
 
-def test_mask_iou_of_a_shape_with_itself_a_shifted_copy_and_nothing() -> None:
-    sq = np.array([[0.2, 0.2], [0.8, 0.2], [0.8, 0.8], [0.2, 0.8], [0.5, 0.2], [0.8, 0.5]])
+def test_the_trust_regions_iou_sees_form_not_place_and_a_spike_costs_much() -> None:
+    sq = np.array([[0.2, 0.2], [0.5, 0.2], [0.8, 0.2], [0.8, 0.5], [0.8, 0.8], [0.5, 0.8], [0.2, 0.8], [0.2, 0.5]])
     a = _mask(sq, 64)
-    shifted = _mask(sq + [0.15, 0.0], 64)
-    empty = np.zeros_like(a)
-    iou = mask_iou(np.stack([a, shifted, empty]), a)
-    assert iou[0] == 1.0 and 0.5 < iou[1] < 0.9 and iou[2] == 0.0
+    moved = _mask(sq * 0.5 + [0.3, 0.1], 64)  # the same square, smaller and elsewhere
+    spike = sq.copy()
+    spike[3] = [1.0, 0.5]  # one robot pulled out: a thin spike widens the box
+    iou = mask_iou(np.stack([a, moved, _mask(spike, 64), np.zeros_like(a)]), a)
+    assert iou[0] == 1.0 and iou[1] > 0.97 and iou[2] < 0.85 and iou[3] == 0.0
 
 
 def test_the_search_refines_the_words_own_library_outline(tiny_scorer_spec: str) -> None:
