@@ -113,7 +113,7 @@ def run_ours(show_path: Path, show: Show, cfg: FlightConfig, port: int, out: Pat
         control = Path(tmp) / "faults.ctl"
         control.write_text("", encoding="utf-8")
         rcfg = RehearsalConfig(speedup=1.0, base_port=port)
-        with SitlProcess(show_path, show.drone_count, rcfg, control, None, 10.0):
+        with SitlProcess(show_path, show.drone_count, rcfg, control):  # no streams until asked, as ArduPilot
             addresses = [("127.0.0.1", port + i) for i in range(show.drone_count)]
             report, flight = fly(show, addresses, cfg, out)
     return metrics(show, flight, report, cfg)

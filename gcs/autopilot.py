@@ -3,7 +3,8 @@
 Stock ArduPilot Copter 4.5 ignores LED_CONTROL unless NTF_LED_OVERRIDE = 1 (a dark show), hovers in
 GUIDED for ever when the ground station goes quiet (FS_GCS_ENABLE = 0), and limits GUIDED
 accelerations to WPNAV_ACCEL = 250 cm/s/s and WPNAV_ACCEL_Z = 100 cm/s/s, below what the show's
-envelope allows (its position controller, PSC_*, takes its limits from these). Each need is read
+envelope allows (its position controller, PSC_*, takes its limits from these), and shapes its
+target with jerk limits (PSC_JERK_XY, PSC_JERK_Z = 5 m/s/s/s) that lag a show's accelerations. Each need is read
 from every vehicle; where one differs, the pre-flight sets it by PARAM_SET (confirmed by PARAM_VALUE,
 reported as an event) unless the operator fixed it with ``--set-param`` or turned setting off, in
 which case the vehicle is refused with a message naming the parameter.
@@ -21,6 +22,11 @@ from shows.model import Show
 
 #: FS_GCS_ENABLE values whose action lands where the vehicle is (5 = Land; ArduPilot 4.5)
 GCS_FAILSAFE_LAND = 5
+#: jerk limits of ArduPilot's position controller shaping a show needs, m/s^3 (4.5 defaults 5 and 5;
+#: ranges 1-20 and 5-50). Measured on ArduPilot 4.5.7 SITL, the 3-drone two-word show: tracking RMS
+#: 0.46 m at the defaults, 0.27 m at 10 / 20 (bench/ardupilot_compare.py, docs/sitl.md)
+JERK_XY_M_S3 = 10.0
+JERK_Z_M_S3 = 20.0
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,8 @@ def show_needs(show: Show) -> list[ParamNeed]:
                   "(0 hovers in GUIDED for ever)"),
         ParamNeed("WPNAV_ACCEL", xy, True, f"the show accelerates at up to {acc_xy:.1f} m/s^2 horizontally"),
         ParamNeed("WPNAV_ACCEL_Z", z, True, f"the show accelerates at up to {acc_z:.1f} m/s^2 vertically"),
+        ParamNeed("PSC_JERK_XY", JERK_XY_M_S3, True, "its default 5 m/s^3 lags a show's changes of acceleration"),
+        ParamNeed("PSC_JERK_Z", JERK_Z_M_S3, True, "its default 5 m/s^3 lags a show's vertical changes of acceleration"),
     ]
 
 

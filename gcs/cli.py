@@ -282,7 +282,7 @@ def rehearse_main(argv: list[str]) -> int:
         control.write_text("", encoding="utf-8")
         feeder = FaultFeeder(faults, control)
         try:
-            with SitlProcess(args.show, n, rcfg, control, args.signing_key, args.telemetry_hz) as sitl:
+            with SitlProcess(args.show, n, rcfg, control, args.signing_key) as sitl:
                 addresses = [("127.0.0.1", rcfg.base_port + i) for i in range(n)]
                 code = _run(args, addresses, key, configs, on_tick=feeder,
                             extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,

@@ -48,7 +48,7 @@ class FlightConfig:
     start_lead_s: float = bounded(1.0, ge=0, le=60, unit="s")
     """The show clock starts this long before the first takeoff command."""
     takeoff_lead_s: float = bounded(3.0, ge=0, le=30, unit="s")
-    """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up (ArduPilot 4.5 takes about 3 s from the takeoff ACK to leaving the ground), so it is where the plan says when setpoints take over."""
+    """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up (ArduPilot 4.5.7 SITL: 2.9 s from the takeoff ACK to 0.3 m up), so it is where the plan says when setpoints take over."""
     accel_ff: bool = True
     """Send the plan's acceleration with each setpoint (SET_POSITION_TARGET_LOCAL_NED acceleration
     feed-forward): ArduPilot's position controller shapes its target with jerk limits (PSC_JERK_*) and

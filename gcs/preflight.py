@@ -31,7 +31,7 @@ class PreflightConfig:
     raise_speed_params: bool = True
     """Raise WPNAV_SPEED_UP/DN (PARAM_SET) where below the show's vertical speeds (envelope or need)."""
     set_show_params: bool = True
-    """Set what a show needs where a vehicle differs (PARAM_SET, reported): NTF_LED_OVERRIDE=1, FS_GCS_ENABLE=5 (land), WPNAV_ACCEL/WPNAV_ACCEL_Z to the show's accelerations; off: refuse, naming the parameter."""
+    """Set what a show needs where a vehicle differs (PARAM_SET, reported): NTF_LED_OVERRIDE=1, FS_GCS_ENABLE=5 (land), WPNAV_ACCEL/WPNAV_ACCEL_Z to the show's accelerations, PSC_JERK_XY >= 10 and PSC_JERK_Z >= 20 m/s^3; off: refuse, naming the parameter."""
 
     def __post_init__(self) -> None:
         validate(self)

@@ -106,10 +106,13 @@ class FaultFeeder:
 
 
 class SitlProcess:
-    """``clipswarm sitl`` as a child process; ``with`` waits until it listens and stops it at the end."""
+    """``clipswarm sitl`` as a child process; ``with`` waits until it listens and stops it at the end.
+
+    ``telemetry_hz`` is the stream rate the vehicles boot with: 0 (default) streams nothing unasked, as
+    stock ArduPilot, so a rehearsal exercises the ground station's stream requests."""
 
     def __init__(self, show_path: Path, drones: int, cfg: RehearsalConfig, control: Path,
-                 signing_key_path: Path | None = None, telemetry_hz: float = 10.0) -> None:
+                 signing_key_path: Path | None = None, telemetry_hz: float = 0.0) -> None:
         self.cmd = [sys.executable, "-m", "clipswarm", "sitl", "--drones", str(drones), "--base-port",
                     str(cfg.base_port), "--show", str(show_path), "--speedup", str(cfg.speedup), "--lockstep",
                     "--faults", str(control), "--wind", str(cfg.wind_m_s), "--wind-dir", str(cfg.wind_dir_deg),

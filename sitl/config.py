@@ -68,6 +68,11 @@ class VehicleConfig:
     max_accel_xy_m_s2: float = 2.5
     #: WPNAV_ACCEL_Z 100 cm/s/s
     max_accel_z_m_s2: float = 1.0
+    #: PSC_JERK_XY 5 m/s/s/s: how fast the shaped horizontal acceleration may change (ArduPilot's
+    #: shape_vel_accel: the velocity command follows its target through a jerk-limited acceleration)
+    max_jerk_xy_m_s3: float = 5.0
+    #: PSC_JERK_Z 5 m/s/s/s, the same vertically
+    max_jerk_z_m_s3: float = 5.0
     #: PILOT_SPEED_UP 250 cm/s
     takeoff_speed_m_s: float = 2.5
     #: from the takeoff ACK until the climb starts (ArduPilot 4.5.7 SITL: 2.9 s from the ACK to 0.3 m up, ours

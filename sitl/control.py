@@ -55,6 +55,8 @@ class CascadeController:
     def reset(self, vel_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Forget integrators; start the shaped velocity command at the current velocity."""
         self.vel_cmd = list(vel_ned_m_s)
+        #: the shaped acceleration of the velocity command, m/s^2 (NED)
+        self.acc_cmd = [0.0, 0.0, 0.0]
         self.i_xy = [0.0, 0.0]
         self.i_z = 0.0
         self.yaw_hold_rad: float | None = None
@@ -89,26 +91,39 @@ class CascadeController:
             k = self.speed_xy_limit_m_s / vxy
             vx, vy = vx * k, vy * k
         vz = min(max(vz, -self.speed_up_limit_m_s), cfg.max_speed_down_m_s)
-        # acceleration limit on the velocity command (kinematic shaping)
-        dvx, dvy, dvz = vx - self.vel_cmd[0], vy - self.vel_cmd[1], vz - self.vel_cmd[2]
-        dmax = cfg.max_accel_xy_m_s2 * dt
-        dxy = math.hypot(dvx, dvy)
-        if dxy > dmax:
-            dvx, dvy = dvx * dmax / dxy, dvy * dmax / dxy
-        dzmax = cfg.max_accel_z_m_s2 * dt
-        dvz = min(max(dvz, -dzmax), dzmax)
+        # kinematic shaping (ArduPilot's shape_vel_accel): the velocity command moves towards its target
+        # through an acceleration that is limited (WPNAV_ACCEL, _Z) and changes at most at PSC_JERK_XY/_Z
+        acc = self.acc_cmd
+        fx, fy, fz = target.acc_ned_m_s2
         cmd = self.vel_cmd
-        cmd[0] += dvx
-        cmd[1] += dvy
-        cmd[2] += dvz
-        # --- velocity -> acceleration (PI + feed-forward)
+        jxy, jz = cfg.max_jerk_xy_m_s3, cfg.max_jerk_z_m_s3
+        ex_v, ey_v = vx - cmd[0], vy - cmd[1]
+        e = math.hypot(ex_v, ey_v)
+        s = sqrt_controller(e, jxy / cfg.max_accel_xy_m_s2, jxy) / e if e > 1e-9 else 0.0
+        tx, ty = ex_v * s + fx, ey_v * s + fy
+        t = math.hypot(tx, ty)
+        if t > cfg.max_accel_xy_m_s2:
+            tx, ty = tx * cfg.max_accel_xy_m_s2 / t, ty * cfg.max_accel_xy_m_s2 / t
+        dx, dy = tx - acc[0], ty - acc[1]
+        d = math.hypot(dx, dy)
+        if d > jxy * dt:
+            dx, dy = dx * jxy * dt / d, dy * jxy * dt / d
+        tz = sqrt_controller(vz - cmd[2], jz / cfg.max_accel_z_m_s2, jz) + fz
+        tz = min(max(tz, -cfg.max_accel_z_m_s2), cfg.max_accel_z_m_s2)
+        acc[0] += dx
+        acc[1] += dy
+        acc[2] += min(max(tz - acc[2], -jz * dt), jz * dt)
+        cmd[0] += acc[0] * dt
+        cmd[1] += acc[1] * dt
+        cmd[2] += acc[2] * dt
+        # --- velocity -> acceleration (PI + the shaped acceleration as feed-forward)
         evx, evy, evz = cmd[0] - vel[0], cmd[1] - vel[1], cmd[2] - vel[2]
         self.i_xy[0] = min(max(self.i_xy[0] + evx * g.vel_xy_i * dt, -2.0), 2.0)
         self.i_xy[1] = min(max(self.i_xy[1] + evy * g.vel_xy_i * dt, -2.0), 2.0)
         self.i_z = min(max(self.i_z + evz * g.vel_z_i * dt, -4.0), 4.0)
-        ax = target.acc_ned_m_s2[0] + g.vel_xy_p * evx + self.i_xy[0]
-        ay = target.acc_ned_m_s2[1] + g.vel_xy_p * evy + self.i_xy[1]
-        az = target.acc_ned_m_s2[2] + g.vel_z_p * evz + self.i_z
+        ax = acc[0] + g.vel_xy_p * evx + self.i_xy[0]
+        ay = acc[1] + g.vel_xy_p * evy + self.i_xy[1]
+        az = acc[2] + g.vel_z_p * evz + self.i_z
         return self._attitude_and_thrust(ax, ay, az, target, roll, pitch, yaw, rates, dt)
 
     def _attitude_and_thrust(

@@ -38,6 +38,8 @@ PARAMS: dict[str, ParamSpec] = {
     "WPNAV_SPEED_DN": ParamSpec("max_speed_down_m_s", 100.0, 10, 500, "cm/s"),
     "WPNAV_ACCEL": ParamSpec("max_accel_xy_m_s2", 100.0, 50, 500, "cm/s/s"),
     "WPNAV_ACCEL_Z": ParamSpec("max_accel_z_m_s2", 100.0, 50, 500, "cm/s/s"),
+    "PSC_JERK_XY": ParamSpec("max_jerk_xy_m_s3", 1.0, 1, 20, "m/s/s/s"),
+    "PSC_JERK_Z": ParamSpec("max_jerk_z_m_s3", 1.0, 5, 50, "m/s/s/s"),
     "PILOT_SPEED_UP": ParamSpec("takeoff_speed_m_s", 100.0, 50, 500, "cm/s"),
     "LAND_SPEED": ParamSpec("land_speed_m_s", 100.0, 30, 200, "cm/s"),
     "LAND_ALT_LOW": ParamSpec("land_slow_alt_m", 100.0, 100, 10000, "cm"),

@@ -140,7 +140,8 @@ def test_short_show_flown_end_to_end(free_ports, tmp_path) -> None:
     # raised or set on each vehicle: WPNAV_SPEED_DN to the show, and what stock ArduPilot lacks for a show
     # (LEDs, a GCS failsafe that lands, the show's accelerations)
     set_names = sorted(e["text"].split()[0] for e in report["events"] if e["kind"] == "param_set")
-    assert set_names == sorted(["FS_GCS_ENABLE", "NTF_LED_OVERRIDE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z", "WPNAV_SPEED_DN"] * 3)
+    assert set_names == sorted(["FS_GCS_ENABLE", "NTF_LED_OVERRIDE", "PSC_JERK_XY", "PSC_JERK_Z", "WPNAV_ACCEL", "WPNAV_ACCEL_Z",
+                                  "WPNAV_SPEED_DN"] * 3)
     assert (tmp_path / "r.png").stat().st_size > 10_000 and (tmp_path / "r.rrd").stat().st_size > 1000
 
 
@@ -297,7 +298,8 @@ def test_preflight_refuses_a_vehicle_that_refuses_the_speed_parameter(free_ports
     assert probs[0] == "refused PARAM_SET WPNAV_SPEED_DN=200 (show's vertical speed 2.00 m/s; it reads 150)"
     # the show's other needs are refused too (this vehicle answers every PARAM_SET with WPNAV_SPEED_DN),
     # each named with its parameter
-    assert [p.split(" ")[0] for p in probs[1:]] == ["NTF_LED_OVERRIDE", "FS_GCS_ENABLE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z"]
+    assert [p.split(" ")[0] for p in probs[1:]] == ["NTF_LED_OVERRIDE", "FS_GCS_ENABLE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z",
+                                                     "PSC_JERK_XY", "PSC_JERK_Z"]
     assert "sysid 2: refused PARAM_SET WPNAV_SPEED_DN=200" in pre.summary()
     assert {(s, k) for s, k, _ in pre.events} == {(1, "param_set")}
 

@@ -50,7 +50,7 @@ def test_position_setpoint_with_velocity_feed_forward_follows_a_ramp(one):
         vx = speed if speed * t < 12.0 else 0.0
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_VEL,
                                                    x, 0.0, -5.0, vx, 0.0, 0.0, 0, 0, 0, 0, 0)
-        if 2.0 < t < 5.5:
+        if 3.0 < t < 5.5:  # the start of the ramp is a velocity step, shaped at PSC_JERK_XY (5 m/s^3)
             errors.append(abs(v.est_pos_ned_m()[0] - x))
 
     t0 = world.time_s
