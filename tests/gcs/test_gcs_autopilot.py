@@ -4,6 +4,8 @@ refused by name, the takeoff lead against the SITL's spool-up, the acceleration 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -94,3 +96,22 @@ def test_takeoff_lead_meets_the_plan_and_setpoints_carry_acceleration(free_ports
     assert all((np.stack(rec.role) == Role.SHOW).any(axis=0))
     assert report["tracking_summary"]["rms_m_mean"] < 0.3
     assert MASK_POS_VEL_ACC != MASK_POS_VEL and MASK_POS_VEL_ACC & 0b111_000_000 == 0  # acceleration used
+
+
+def test_local_frame_from_the_ekf_origin_not_home(free_ports) -> None:
+    """ArduPilot's LOCAL_POSITION_NED is relative to its EKF origin; home moves (every arming,
+    DO_SET_HOME). A vehicle whose home was moved 6 m north still stands on its show home."""
+    show = line_show(2)
+    base = free_ports(2)
+    cmac = (-35.363262, 149.165237)  # the SITL's fleet origin: the show's origin here
+    with SitlThread(_homes(show), base, SPEEDUP), Fleet([("127.0.0.1", base + i) for i in range(2)],
+                                                          config=FAST_LINKS) as fleet:
+        lat = cmac[0] + math.degrees(6.0 / 6378137.0)
+        res = fleet.run_commands([(2, mavlink.MAV_CMD_DO_SET_HOME, (0, 0, 0, 0, lat, cmac[1] + 4.0e-5, 584.0))])
+        assert res[0].ok, res[0].error
+        pre = run_preflight(fleet, show, origin_lat_lon_deg=cmac)
+        st = fleet.link(2).state
+    assert pre.ok, pre.table()
+    assert st.home_lat_lon_deg[0] == pytest.approx(lat, abs=1e-6)  # home did move ...
+    assert st.origin_lat_lon_deg != st.home_lat_lon_deg
+    assert [c.home_error_m < 0.3 for c in pre.vehicles] == [True, True]  # ... the vehicle is placed by its origin
