@@ -27,8 +27,12 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:
     faults.write_text("# show-time faults\nlink_loss:sysid=2,at=8,duration=3\n")
     report = tmp_path / "out" / "flight.json"
     report.parent.mkdir()
+    # FS_GCS_TIMEOUT 10: the pre-flight turns on ArduPilot's GCS failsafe (FS_GCS_ENABLE 5, 5 s), and a 3 s
+    # link loss at 4x leaves 0.5 s of wall time before a late heartbeat on a loaded machine lands vehicle 2
+    # by its own (correct) failsafe; this test is about the ground station flying a regained link on
     code = main(["rehearse", str(show), "--speedup", "4", "--base-port", str(_free_base(3)), "--signing-key", str(key),
-                 "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--loss", "0.1"])
+                 "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--loss", "0.1",
+                 "--set-param", "FS_GCS_TIMEOUT=10"])
     assert code == 0
     rep = json.loads(report.read_text())
     assert rep["landed"] is True
@@ -36,9 +40,12 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:
     assert rep["rehearsal"]["loss"] == 0.1 and rep["rehearsal"]["loss_side"].startswith("vehicle")
     err = capsys.readouterr().err
     assert sum(f"vehicle sysid {s}: fault injected: packet_loss" in err for s in (1, 2, 3)) == 3, err[-2000:]
-    # the show descends faster than the vehicles' default WPNAV_SPEED_DN: the pre-flight raised it on each
+    # the show descends faster than the vehicles' default WPNAV_SPEED_DN, and stock ArduPilot lacks what a
+    # show needs: the pre-flight set each on each vehicle
     raised = [e for e in rep["events"] if e["kind"] == "param_set"]
-    assert sorted(e["sysid"] for e in raised) == [1, 2, 3] and all("WPNAV_SPEED_DN" in e["text"] for e in raised)
+    needs = {"WPNAV_SPEED_DN", "NTF_LED_OVERRIDE", "FS_GCS_ENABLE", "WPNAV_ACCEL", "WPNAV_ACCEL_Z", "PSC_JERK_XY", "PSC_JERK_Z"}
+    for s in (1, 2, 3):
+        assert sorted(e["text"].split()[0] for e in raised if e["sysid"] == s) == sorted(needs), raised
     assert rep["rehearsal"]["faults"][0]["fault"] == "link_loss:sysid=2,duration=3"
     assert 8.0 <= rep["rehearsal"]["faults"][0]["t_s"] < 9.0
     kinds = {(e["sysid"], e["kind"]) for e in rep["events"]}
