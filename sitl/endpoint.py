@@ -100,6 +100,15 @@ class _Out:
         self.size = 0
         if ep.link_down or (ep.loss_rate > 0.0 and ep._loss_rng.random() < ep.loss_rate):
             return
+        if ep.tcp:
+            if ep.conn is not None:
+                try:
+                    ep.conn.send(data)  # a full send buffer drops the frames, as a saturated serial link
+                except (BlockingIOError, InterruptedError):
+                    ep.counters.send_errors += 1
+                except OSError:
+                    ep._drop_conn()
+            return
         for peer in ep.peers:
             try:
                 ep.sock.sendto(data, peer)
@@ -123,14 +132,25 @@ class Endpoint:
     """MAVLink endpoint bound to ``host:port`` for ``vehicle``; call ``poll`` and ``tick`` every step."""
 
     def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None,
-                 signing_state_dir: str | Path | None = None, udp_client: bool = False) -> None:
+                 signing_state_dir: str | Path | None = None, udp_client: bool = False,
+                 tcp_server: bool = False) -> None:
         self.vehicle = vehicle
         self.port = port
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
-        # udp_client: as ArduPilot's --serial0 udpclient:HOST:PORT, send to HOST:PORT from the start (a GCS
-        # listening there with udpin:) from a port of our own; otherwise listen on HOST:PORT
-        self.sock.bind((host, 0) if udp_client else (host, port))
+        #: tcp_server: as ArduPilot SITL's --serial0 tcp:PORT, one GCS connects (a GCS's tcp:HOST:PORT)
+        self.tcp = tcp_server
+        #: the accepted TCP connection (tcp_server), else None
+        self.conn: socket.socket | None = None
+        if tcp_server:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self.sock.bind((host, port))
+            self.sock.listen(1)
+        else:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 18)
+            # udp_client: as ArduPilot's --serial0 udpclient:HOST:PORT, send to HOST:PORT from the start (a GCS
+            # listening there with udpin:) from a port of our own; otherwise listen on HOST:PORT
+            self.sock.bind((host, 0) if udp_client else (host, port))
         self.sock.setblocking(False)
         #: a peer that is always sent to and never expires (udp_client), else None
         self.fixed_peer: tuple[str, int] | None = (host, port) if udp_client else None
@@ -183,6 +203,8 @@ class Endpoint:
             own, table = self.store.load()  # SigningStateError (a ConfigError) for a corrupt file
             s.timestamp = max(s.timestamp, own)
             s.stream_timestamps.update(table)
+            if table:  # a restart: nothing stamped before this boot is fresh (a GCS stamps wall-clock time)
+                self.mav.replay_floor = wall_timestamp()
             self.mav.on_accept = self._on_signed
 
     def _on_signed(self, stream: Stream, timestamp: int, msg_id: int) -> bool:
@@ -221,11 +243,22 @@ class Endpoint:
         try:
             self.save_signing_state(force=self.store is not None and self.store.dirty)
         finally:
+            self._drop_conn()
             self.sock.close()
+
+    def _drop_conn(self) -> None:
+        if self.conn is not None:
+            self.conn.close()
+            self.conn = None
+            self.peers.clear()
+            self._peer_seen.clear()
 
     # ------------------------------------------------------------------ receive
     def poll(self) -> None:
-        """Read and handle every datagram waiting on the socket."""
+        """Read and handle every datagram waiting on the socket (TCP: accept, then the byte stream)."""
+        if self.tcp:
+            self._poll_tcp()
+            return
         while True:
             try:
                 data, addr = self.sock.recvfrom(65535)
@@ -240,14 +273,43 @@ class Endpoint:
             self._datagram(data, addr)
             self.out.flush()
 
-    def _datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+    def _poll_tcp(self) -> None:
+        try:
+            conn, addr = self.sock.accept()
+        except (BlockingIOError, InterruptedError):
+            pass
+        else:  # a new GCS replaces the old one (ArduPilot's SITL serves one at a time too)
+            self._drop_conn()
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.conn, self._conn_addr = conn, addr
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+        while self.conn is not None:
+            try:
+                data = self.conn.recv(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                data = b""
+            if not data:
+                self._drop_conn()
+                break
+            self.counters.datagrams += 1
+            if self.link_down or (self.loss_rate > 0.0 and self._loss_rng.random() < self.loss_rate):
+                self.counters.link_dropped += 1
+                continue
+            self._datagram(data, self._conn_addr, stream=True)
+            self.out.flush()
+
+    def _datagram(self, data: bytes, addr: tuple[str, int], stream: bool = False) -> None:
         mav, c = self.mav, self.counters
-        # a datagram is a unit: never let a truncated frame swallow the next datagram
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        if not stream:
+            # a datagram is a unit: never let a truncated frame swallow the next datagram
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         msgs = mav.parse_buffer(data) or []
-        if mav.buf_len() > 0:
+        if mav.buf_len() > 0 and not stream:
             c.bad += 1
         for msg in msgs:
             msg_id = msg.get_msgId()

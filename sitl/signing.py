@@ -112,6 +112,10 @@ class SignedMAVLink(mavlink.MAVLink):
         #: new streams refused because the table was full
         self.streams_refused = 0
         self.on_accept: Callable[[Stream, int, int], bool] | None = None
+        #: frames stamped at or before this are refused whatever their stream (set at a restart from a
+        #: stored table: every frame captured before the restart is older than the boot, including the
+        #: setpoints and lights sent after the last save); 0 = no floor
+        self.replay_floor = 0
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
         """True when the frame is signed with our key and is not a replay; only then is state updated."""
@@ -123,6 +127,8 @@ class SignedMAVLink(mavlink.MAVLink):
             return False
         stream = (frame[-13], srcSystem, srcComponent)
         timestamp = int.from_bytes(frame[-12:-6], "little")
+        if timestamp <= self.replay_floor:
+            return False
         table = s.stream_timestamps
         last = table.get(stream)
         if last is None:

@@ -152,6 +152,10 @@ def _capture_arm_and_param(port: int, world: World) -> list[bytes]:
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     gcs.mav.param_set_send(1, 1, b"WPNAV_SPEED", 400.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    # a light and a setpoint: saved only once a second, so a kill -9 can lose their timestamps
+    gcs.mav.led_control_send(1, 1, 255, 255, 3, [255, 0, 0] + [0] * 21)
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                               0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)
     fly(world, gcs, 0.3)
     assert world.vehicles[1].armed and world.vehicles[1].cfg.max_speed_xy_m_s == 4.0
     gcs.close()
@@ -179,7 +183,8 @@ def test_a_restarted_vehicle_refuses_replays_of_what_it_obeyed(tmp_path, clean_s
         _replay(frames, port2, restarted)
         v = restarted.vehicles[1]
         assert not v.armed and int(v.mode) == 0 and v.cfg.max_speed_xy_m_s == 10.0
-        assert restarted.endpoints[1].counters.rejected_signature >= 4  # hello, mode, arm, param
+        # every captured frame is refused, the ones after the last save too (stamped before this boot)
+        assert restarted.endpoints[1].counters.rejected_signature == len(frames), (len(frames),)
         assert restarted.endpoints[1].peers == []
         # the real GCS, whose clock went on, still gets in
         gcs = signed_gcs(port2)
