@@ -31,6 +31,8 @@ class VehicleSpec:
     home_ne_m: tuple[float, float]
     #: True: ``port`` is the GCS's, sent to from the start (ArduPilot's ``--serial0 udpclient:127.0.0.1:PORT``)
     udp_client: bool = False
+    #: True: a TCP server on ``port`` for one GCS (ArduPilot SITL's ``--serial0 tcp:PORT``; a GCS's ``tcp:``)
+    tcp_server: bool = False
 
 
 class SimulatedCrash(RuntimeError):
@@ -86,18 +88,23 @@ class World:
         self._active: list[_Active] = []
         self._kill: set[int] = set()
         self.sel = selectors.DefaultSelector()
+        #: the TCP endpoints (their connections are read every step)
+        self._tcp: list[Endpoint] = []
         try:
             for spec in self.specs:
                 dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
                 try:
-                    ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client)
+                    ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client,
+                                  spec.tcp_server)
                 except OSError as exc:
                     raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
                                       f"{exc.strerror or exc}") from exc
                 self.vehicles[spec.sysid] = v
                 self.endpoints[spec.sysid] = ep
+                if ep.tcp:
+                    self._tcp.append(ep)
                 self.sel.register(ep.sock, selectors.EVENT_READ, ep)
         except BaseException:
             self.close()
@@ -106,8 +113,10 @@ class World:
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
         """Handle waiting datagrams, then advance every live vehicle by one physics step."""
-        for key, _ in self.sel.select(0):
-            ep: Endpoint = key.data
+        ready = [key.data for key, _ in self.sel.select(0)]
+        # a TCP endpoint's selector entry is its listener: its connection is read on every step
+        ready += [ep for ep in self._tcp if ep.conn is not None and ep not in ready]
+        for ep in ready:
             sysid = ep.vehicle.sysid
             try:
                 ep.poll()

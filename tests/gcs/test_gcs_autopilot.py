@@ -57,13 +57,14 @@ def test_streams_asked_and_a_missing_one_refused_by_name(free_ports) -> None:
     assert warnings == []
 
 
-@pytest.mark.parametrize("kind", ["udpout", "udpin"])
+@pytest.mark.parametrize("kind", ["udpout", "udpin", "tcp"])
 def test_fleet_connection_kinds_against_the_sitl(free_ports, kind: str) -> None:
     """udpout: we speak first to the vehicle's port (clipswarm sitl); udpin: the vehicle sends to ours
-    from boot (ArduPilot SITL's --serial0 udpclient:127.0.0.1:PORT). Both pass the whole pre-flight."""
+    from boot (ArduPilot SITL's --serial0 udpclient:127.0.0.1:PORT); tcp: we connect to the vehicle's
+    TCP server (ArduPilot SITL's default tcp:5760). Each passes the whole pre-flight."""
     show = line_show(2)
     base = free_ports(2)
-    with SitlThread(_homes(show), base, SPEEDUP, udp_client=kind == "udpin"), \
+    with SitlThread(_homes(show), base, SPEEDUP, udp_client=kind == "udpin", tcp_server=kind == "tcp"), \
             Fleet([(kind, "127.0.0.1", base + i) for i in range(2)], config=FAST_LINKS) as fleet:
         pre = run_preflight(fleet, show)
     assert pre.ok, pre.table()
