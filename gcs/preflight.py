@@ -163,7 +163,7 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             c.problems.append("not armable: " + (prearm_text(st) or "pre-arm checks fail (no PreArm text heard)"))
         if st.battery_pct is None and not any(p.startswith("SYS_STATUS") for p in c.problems):
             c.problems.append("battery not reported")
-        elif st.battery_pct < cfg.min_battery_pct:
+        elif st.battery_pct is not None and st.battery_pct < cfg.min_battery_pct:
             c.problems.append(f"battery {st.battery_pct:.0f}% < {cfg.min_battery_pct:g}%")
         if st.pos_ned_m is None:
             c.problems.append("no LOCAL_POSITION_NED")
@@ -199,7 +199,7 @@ def show_frame(fleet: Fleet, show: Show, origin_lat_lon_deg: tuple[float, float]
     homes = np.array([link.state.home_lat_lon_deg for link in fleet.links], dtype=np.float64)
     if origin_lat_lon_deg is not None:
         anchor, how = origin_lat_lon_deg, "given"
-    elif show.frame.origin_lat_deg is not None:
+    elif show.frame.origin_lat_deg is not None and show.frame.origin_lon_deg is not None:
         anchor, how = (show.frame.origin_lat_deg, show.frame.origin_lon_deg), "show"
     else:
         # fitted on the homes (where the vehicles stand), then the origins placed relative to them

@@ -136,7 +136,8 @@ def silence_cause(link: Link) -> str:
 
 def stream_problems(req: StreamRequests, link: Link, now_wall_s: float | None = None) -> tuple[list[str], list[str]]:
     """(problems, warnings) of one vehicle's streams: each required stream slower than it needs."""
-    problems, warnings = [], []
+    problems: list[str] = []
+    warnings: list[str] = []
     window = req.measure_s()
     for s in req.streams:
         got = rate_hz(link, s.name, window, now_wall_s)

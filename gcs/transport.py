@@ -121,7 +121,7 @@ class UdpIn(Transport):
 
     def recv(self) -> list[bytes]:
         """Every waiting datagram; the sender becomes the peer."""
-        out = []
+        out: list[bytes] = []
         while True:
             try:
                 data, addr = self.sock.recvfrom(65535)  # type: ignore[union-attr]
