@@ -26,7 +26,9 @@ def test_shape_writes_json_and_png(tiny_scorer_spec: str, tmp_path: Path) -> Non
     pts = np.array(data["points"])
     assert pts.shape == (24, 2) and pts.min() >= 0 and pts.max() <= 1
     gaps = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
-    assert gaps.min() > 0.3 * gaps.mean()  # evenly spread along the contour
+    # evenly spread along the contour: equal arcs, so equal chords but where a sharp corner of an
+    # ordered outline (a refined library outline) shortens the chord across it
+    assert gaps.min() > 0.15 * gaps.mean() and np.median(gaps) > 0.8 * gaps.mean()
     with Image.open(tmp_path / "heart.png") as png:
         assert png.width > 2 * png.height  # one row: pool, three iterations, the drones
 

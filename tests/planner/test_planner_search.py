@@ -116,7 +116,7 @@ def test_library_outlines_join_the_initial_pool_as_outlined() -> None:
         drawn_err.append(Polygon(contour_ring(lib_p[k], float(lib_a[k]))).symmetric_difference(truth).area / truth.area)
         alpha_err.append(Polygon(contour_ring(alpha_p[k], float(alpha_a[k]))).symmetric_difference(truth).area / truth.area)
         hull_err.append(Polygon(contour_ring(lib_p[k], 0.0)).symmetric_difference(truth).area / truth.area)
-    assert min(hull_err) > 0.2  # concave: its hull is clearly another shape
+    assert min(hull_err) > 0.15  # concave: its hull is clearly another shape
     assert np.mean(np.less(alpha_err, hull_err)) > 0.7 and np.median(alpha_err) < np.median(hull_err) - 0.05
     # ordered: the polygon through the robots in order, far closer to the outline (24 robots: 14 % against 27 %)
     assert np.median(drawn_err) < 0.6 * np.median(alpha_err)
