@@ -25,7 +25,9 @@ def _to(g: Gcs, port: int) -> None:
 @pytest.mark.slow
 def test_thirty_vehicles_take_off_fly_a_ring_and_land(tmp_path):
     base = free_port(N)
-    run = Run(tmp_path, "--drones", str(N), "--base-port", str(base), "--speedup", str(SPEEDUP), "--lockstep")
+    # streams at boot (like ArduPilot with SRn_ rates set): this GCS socket never asks for them
+    run = Run(tmp_path, "--drones", str(N), "--base-port", str(base), "--speedup", str(SPEEDUP), "--lockstep",
+              "--telemetry-hz", "10")
     g = Gcs(base)
     try:
         run.wait_for("vehicles on udp")
