@@ -204,13 +204,11 @@ class ShapeResult:
 
 @dataclass(frozen=True)
 class Anchor:
-    """The outline the search refines: a formation (M, 2) at its α, its normalised mask (size·size
-    bool, :func:`planner.render.normalised_mask`), and where it came from
-    (``source``: "library" = the word's own outline, "clip" = the library outline CLIP scored best;
-    ``word``: the library word it was drawn for)."""
+    """The outline the search refines, as the trust region sees it: its normalised mask (size·size
+    bool, :func:`planner.render.normalised_mask`), and where it came from (``source``: "library" =
+    the word's own outline, "clip" = the library outline CLIP scored best; ``word``: the library word
+    it was drawn for). The formation itself is in F⁰ with the rest of the library."""
 
-    points: np.ndarray
-    alpha: float
     mask: np.ndarray
     source: str
     word: str
@@ -240,7 +238,7 @@ def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int
     if ring is None:  # cannot happen for a library outline (it has an area); never anchor on nothing
         return None
     mask = normalised_mask(ring, scorer.image_size).reshape(-1)
-    return Anchor(points[k].copy(), float(alphas[k]), mask, source, owner)
+    return Anchor(mask, source, owner)
 
 
 def evenly_on_contour(formation: np.ndarray, alpha: float, m: int) -> np.ndarray:
