@@ -261,17 +261,22 @@ class Vehicle:
         self.setpoint_stream = False
 
     def takeoff(self, alt_m: float) -> tuple[bool, str]:
-        """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home; GUIDED, armed and landed only."""
+        """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home; GUIDED, armed and still on the ground only."""
         if self.mode != Mode.GUIDED:
             return False, "Takeoff: mode is not GUIDED"
         if not self.armed:
             return False, "Takeoff: not armed"
-        if self.is_flying():
+        if self.is_flying() and not self.spooling():
             return False, "Takeoff: already flying"
         if not math.isfinite(alt_m) or alt_m <= 0.0:
             return False, "Takeoff: bad altitude"
-        pos = self.est_pos_ned_m()
         self.takeoff_alt_m = min(alt_m, self.cfg.fence_alt_max_m) if self.cfg.fence_enable else alt_m
+        if self.spooling():
+            # ArduPilot (Mode::do_user_takeoff) refuses only once land_complete clears, i.e. once it
+            # has left the ground: a repeat (a GCS retry after a lost ACK) during the spool-up is
+            # accepted and restarts nothing but the target altitude
+            return True, ""
+        pos = self.est_pos_ned_m()
         # spool-up first: the target stays on the ground for takeoff_spool_s (ArduPilot: motors spool
         # up, then the throttle ramps until it leaves the ground, about 3 s after the ACK)
         self.target = Target(pos_ned_m=(pos[0], pos[1], pos[2]), yaw_rad=self.dyn.state.yaw_rad)

@@ -125,6 +125,27 @@ def test_setpoint_while_landed_is_not_a_takeoff(one):
     assert not v.armed  # auto-disarm (DISARM_DELAY) after idling on the ground
 
 
+def test_a_repeated_takeoff_is_accepted_while_spooling_and_refused_once_off_the_ground(one):
+    """ArduPilot's do_user_takeoff refuses only when land_complete has cleared: a GCS retrying after a
+    lost ACK during the spool-up gets ACCEPTED (a FAILED there would write off a vehicle that is leaving)."""
+    world, gcs = one
+    v = world.vehicles[1]
+    gcs.hello()
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+    fly(world, gcs, 0.5)
+    assert v.spooling()
+    gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 6.0)
+    fly(world, gcs, 0.3)
+    assert gcs.acks(mavlink.MAV_CMD_NAV_TAKEOFF) == [mavlink.MAV_RESULT_ACCEPTED] * 2
+    fly(world, gcs, 12.0)
+    assert not v.spooling() and abs(-v.est_pos_ned_m()[2] - 6.0) < 0.3  # the repeat's altitude
+    gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+    fly(world, gcs, 0.3)
+    assert gcs.acks(mavlink.MAV_CMD_NAV_TAKEOFF)[-1] == mavlink.MAV_RESULT_FAILED
+
+
 def test_lockstep_world_is_deterministic(world_factory, make_gcs):
     """Same commands, same steps -> bit-identical flights (wind and Dryden turbulence included)."""
     import dataclasses
