@@ -9,10 +9,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sitl.config import AirframeConfig
 from sitl.errors import ModelLoadError
 from sitl.geo import latlon_to_ne, ne_to_latlon
+
+if TYPE_CHECKING:
+    import jsbsim
 
 FT_M = 0.3048
 AIRCRAFT_DIR = Path(__file__).resolve().parent / "aircraft"
@@ -46,6 +50,14 @@ def install_quiet_logger() -> None:
 
     jsbsim.set_logger(_Quiet())
     _logger_installed = True
+
+
+def _node(pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
+    """A JSBSim property node that the aircraft file must define (ModelLoadError when it does not)."""
+    node = pm.get_node(name)
+    if node is None:
+        raise ModelLoadError(f"the JSBSim aircraft has no property {name!r}")
+    return node
 
 
 @dataclass
@@ -108,16 +120,16 @@ class QuadDynamics:
         fdm.run_ic()
         self.fdm = fdm
         pm = fdm.get_property_manager()
-        self._thrust_nodes = [pm.get_node(f"fcs/rotor-thrust-n[{i}]") for i in range(4)]
-        self._yaw_node = pm.get_node("fcs/yaw-moment-nm")
-        self._wind_nodes = [pm.get_node(f"atmosphere/wind-{a}-fps") for a in ("north", "east", "down")]
+        self._thrust_nodes = [_node(pm, f"fcs/rotor-thrust-n[{i}]") for i in range(4)]
+        self._yaw_node = _node(pm, "fcs/yaw-moment-nm")
+        self._wind_nodes = [_node(pm, f"atmosphere/wind-{a}-fps") for a in ("north", "east", "down")]
         names = (
             "position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-ft", "position/h-agl-ft",
             "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
             "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
             "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
         )
-        self._state_nodes = [pm.get_node(n) for n in names]
+        self._state_nodes = [_node(pm, n) for n in names]
         self.gravity_m_s2 = fdm["accelerations/gravity-ft_sec2"] * FT_M
         #: actual rotor thrusts after the motor lag, newtons
         self.rotor_thrust_n = [0.0, 0.0, 0.0, 0.0]

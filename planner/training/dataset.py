@@ -215,7 +215,7 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
             m = ring_mask(sil.ring, DUPLICATE_MASK_PX)
             group = "eval" if icon.set not in train_sets else "train"
             dup = any(
-                g == group and (np.count_nonzero(m & r) / max(np.count_nonzero(m | r), 1)) > DUPLICATE_IOU
+                g == group and (np.count_nonzero(m & r) / max(int(np.count_nonzero(m | r)), 1)) > DUPLICATE_IOU
                 for r, g in reps
             )
             if dup:

@@ -107,7 +107,9 @@ def mine(scorer: Scorer, ds, words: list[str], word_colours: dict[str, int], cfg
         colour = COLOUR_NAMES[ci]
         rgb = COLOURS[colour]
         base = clip_objective(scorer, make_prompt(colour, w), rgb, min_gap=min_gap, drones=search.drones)
-        seen_pts, seen_alpha, seen_score = [], [], []
+        seen_pts: list[np.ndarray] = []
+        seen_alpha: list[np.ndarray] = []
+        seen_score: list[np.ndarray] = []
 
         def recording(points, alphas, base=base, seen_pts=seen_pts, seen_alpha=seen_alpha, seen_score=seen_score):
             s = base(points, alphas)
@@ -124,9 +126,10 @@ def mine(scorer: Scorer, ds, words: list[str], word_colours: dict[str, int], cfg
         chosen = _top_distinct(sc, masks, cfg.keep_per_word, cfg.min_distance)
         kept_total += len(chosen)
         for i in chosen:
-            if rings[i] is None:
+            ring = rings[i]
+            if ring is None:
                 continue
-            iou = judge.judge(rings[i], w).iou
+            iou = judge.judge(ring, w).iou
             if iou < cfg.max_iou:
                 out_masks.append(masks[i])
                 out_words.append(w)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from PIL import Image
@@ -72,10 +73,11 @@ def outer_ring(part: np.ndarray) -> np.ndarray | None:
     import contourpy
 
     padded = np.pad(part.astype(np.float64), 1)
-    lines = contourpy.contour_generator(z=padded, line_type="Separate").lines(0.5)
+    # LineType.Separate: a plain list of (K, 2) arrays (contourpy types the union of every line type)
+    lines = cast("list[np.ndarray]", contourpy.contour_generator(z=padded, line_type="Separate").lines(0.5))
     if not lines:
         return None
-    ring = max(lines, key=len)
+    ring: np.ndarray = max(lines, key=len)
     if len(ring) < 4:
         return None
     ring = ring - 1.0  # undo the padding
