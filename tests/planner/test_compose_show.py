@@ -97,15 +97,8 @@ def test_bad_inputs_are_refused() -> None:
                      replace(ComposeConfig(), size_m=200.0))
 
 
-@settings(max_examples=12, deadline=None)
-@given(n=st.integers(min_value=2, max_value=14), seed=st.integers(min_value=0, max_value=10_000),
-       spacing=st.sampled_from([0.0, 3.2]))
-def test_random_formations_give_safe_shows_or_a_clear_refusal(n: int, seed: int, spacing: float) -> None:
-    """Random star-shaped outlines: compose either returns a show that an independent, finer check
-    passes, or refuses with ComposeError — it never returns an unsafe show."""
-    from planner.compose import ComposeError
+def _random_star_formations(n: int, seed: int) -> list[FormationInput]:
     from planner.compose.synthetic import resample_closed
-    from shows.safety import CheckConfig, check_show
 
     rng = np.random.default_rng(seed)
     forms = []
@@ -114,9 +107,22 @@ def test_random_formations_give_safe_shows_or_a_clear_refusal(n: int, seed: int,
         radii = rng.uniform(0.15, 0.45, 7)
         poly = np.stack([0.5 + radii * np.cos(angles), 0.5 + radii * np.sin(angles)], axis=1)
         forms.append(FormationInput(f"f{k}", resample_closed(poly, n)))
-    try:
-        result = compose_show(forms, n, replace(ComposeConfig(), spacing_m=spacing))
-    except ComposeError:
-        return
+    return forms
+
+
+@settings(max_examples=12, deadline=None)
+@given(n=st.integers(min_value=3, max_value=14), seed=st.integers(min_value=0, max_value=10_000),
+       spacing=st.sampled_from([0.0, 3.2]))
+def test_random_formations_give_shows_that_a_finer_check_passes(n: int, seed: int, spacing: float) -> None:
+    """Random star-shaped outlines of 3 to 14 drones always compose (144 of 144 seeds, sizes and
+    spacings did when this was written), and an independent check at a finer time step passes the show."""
+    from shows.safety import CheckConfig, check_show
+
+    result = compose_show(_random_star_formations(n, seed), n, replace(ComposeConfig(), spacing_m=spacing))
     fine = check_show(result.show, CheckConfig(dt_s=0.02))
     assert fine.ok, fine.summary_lines()
+
+
+def test_formations_of_two_drones_are_refused_naming_the_minimum() -> None:
+    with pytest.raises(ComposeInputError, match=r"M >= 3"):
+        compose_show(_random_star_formations(2, 0), 2, ComposeConfig())

@@ -52,3 +52,14 @@ def crossing_show(offset_m: float = 1.0, speed_m_s: float = 1.5, altitude_m: flo
         vel = [[vx, 0.0, 0.0] for _ in times]
         drones.append(drone(i, times, pos, vel))
     return Show(drones=tuple(drones))
+
+
+if __name__ == "__main__":
+    # Rewrites the tracked golden file from golden_show(): only for a deliberate format change, reviewed in the diff
+    from pathlib import Path
+
+    from shows.io import show_to_json
+
+    golden = Path(__file__).parent / "golden" / "show_v1.json"
+    golden.write_text(show_to_json(golden_show()), encoding="utf-8")
+    print(f"wrote {golden}")

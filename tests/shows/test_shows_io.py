@@ -44,8 +44,7 @@ def test_write_leaves_no_temp_files_and_replaces_atomically(tmp_path: Path) -> N
 
 
 def test_golden_v1_reads_to_the_known_show() -> None:
-    if os.environ.get("CLIPSWARM_REGEN_GOLDEN") == "1":
-        GOLDEN_V1.write_text(show_to_json(golden_show()), encoding="utf-8")
+    """The tracked file (written once by `python -m tests.shows.showfactory`, never by a test) reads back."""
     assert read_show(GOLDEN_V1) == golden_show()
 
 
