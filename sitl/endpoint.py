@@ -565,6 +565,10 @@ class Endpoint:
         uid = 0x5C15_0000_0000 + self.vehicle.sysid
         self.mav.autopilot_version_send(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, uid)
 
+    def send_ftp(self, payload: bytes, target_system: int, target_component: int) -> None:
+        """FILE_TRANSFER_PROTOCOL (one reply of the vehicle's FTP server) to its requester."""
+        self.mav.file_transfer_protocol_send(0, target_system, target_component, list(payload))
+
     def send_ack(self, command: int, result: int, target_system: int, target_component: int) -> None:
         """COMMAND_ACK to the sender of a command."""
         self.mav.command_ack_send(command, result, 0, 0, target_system, target_component)

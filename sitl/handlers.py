@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.control import Target
 from sitl.errors import ParamRefused
+from sitl.ftp import FtpServer
 from sitl.geo import latlon_to_ne
 from sitl.params import get_param, param_names, set_param
 from sitl.vehicle import FORCE_MAGIC, Mode, Vehicle
@@ -38,6 +39,9 @@ class Replies(Protocol):
 
     def send_timesync(self, tc1: int, ts1: int) -> None:
         """TIMESYNC reply."""
+
+    def send_ftp(self, payload: bytes, target_system: int, target_component: int) -> None:
+        """FILE_TRANSFER_PROTOCOL reply."""
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -86,7 +90,10 @@ class Handlers:
             "REQUEST_DATA_STREAM": self.request_data_stream,
             "PING": self.ping,
             "TIMESYNC": self.timesync,
+            "FILE_TRANSFER_PROTOCOL": self.file_transfer_protocol,
         }
+        #: MAVLink FTP, one session per vehicle (ArduPilot's GCS_FTP), on the vehicle's files
+        self.ftp = FtpServer(self.v.files, lambda: self.v.time_s)
 
     def handle(self, msg: Any) -> bool:
         """Handle one decoded message; False when it is not for this vehicle or not handled."""
@@ -328,6 +335,14 @@ class Handlers:
         if m.target_system != 0:
             return False
         self.ep.send_ping(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
+        return True
+
+    def file_transfer_protocol(self, m: Any) -> bool:
+        """FILE_TRANSFER_PROTOCOL: served by sitl.ftp; the replies go to the requester."""
+        if m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
+            return False
+        for payload in self.ftp.handle(bytes(m.payload), m.get_srcSystem(), m.get_srcComponent()):
+            self.ep.send_ftp(payload, m.get_srcSystem(), m.get_srcComponent())
         return True
 
     def timesync(self, m: Any) -> bool:

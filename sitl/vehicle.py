@@ -14,6 +14,7 @@ from enum import IntEnum
 from sitl.config import VehicleConfig
 from sitl.control import CascadeController, Target
 from sitl.dynamics import QuadDynamics
+from sitl.ftp import FileStore
 from sitl.geo import latlon_to_ne, ne_to_latlon
 
 
@@ -109,6 +110,8 @@ class Vehicle:
         self.led_rgb = (0, 0, 0)
         self.faults = Faults()
         self.events = Events()
+        #: the vehicle's files (MAVLink FTP, sitl.ftp): ``files.read('/collmot/show.skyb')`` -> bytes | None
+        self.files = FileStore()
         self._turbulence = 0
         self._slow_dt = 0.0
         self._gps_noise = (0.0, 0.0, 0.0)
