@@ -60,23 +60,26 @@ def check_main(argv: Sequence[str] | None = None) -> int:
 
 
 def export_main(argv: Sequence[str] | None = None) -> int:
-    """Export a show file to a Skybrush .skyc, or a folder of per-drone CSVs in Skybrush Studio's or
-    Drone Show Software's layout (all or nothing)."""
+    """Export a show file to a Skybrush .skyc, a folder of per-drone Skybrush binary shows (.skyb, what
+    the firmware plays onboard), or a folder of per-drone CSVs in Skybrush Studio's or Drone Show
+    Software's layout (all or nothing)."""
     from .csvexport import SKYBRUSH_CSV_FPS
 
-    p = FlagParser(prog="clipswarm export", description="Export a show to Skybrush .skyc, Skybrush Studio CSV or "
-                   "Drone Show Software (DSS) processed CSV.")
+    p = FlagParser(prog="clipswarm export", description="Export a show to Skybrush .skyc, Skybrush binary .skyb "
+                   "(one per drone), Skybrush Studio CSV or Drone Show Software (DSS) processed CSV.")
     p.add_argument("show", type=path_arg, help="show file (JSON)")
-    p.add_argument("--to", choices=("skyc", "skybrush-csv", "dss", "csv"), required=True,
-                   help="skyc: one .skyc file; skybrush-csv: one Skybrush Studio CSV per drone (what DSS's import "
+    p.add_argument("--to", choices=("skyc", "skyb", "skybrush-csv", "dss", "csv"), required=True,
+                   help="skyc: one .skyc file; skyb: one Skybrush binary show per drone (what the Skybrush firmware "
+                   "plays onboard); skybrush-csv: one Skybrush Studio CSV per drone (what DSS's import "
                    "and other tools read); dss: one DSS processed CSV per drone at 20 Hz (csv: the same as dss)")
-    p.add_argument("--out", type=path_arg, required=True, help="output .skyc file (skyc) or folder (the CSVs); a "
-                   "folder is replaced as a whole and must hold nothing but Drone <n>.csv files")
+    p.add_argument("--out", type=path_arg, required=True, help="output .skyc file (skyc) or folder (the others); a "
+                   "folder is replaced as a whole and must hold nothing but Drone <n>.csv (or .skyb) files")
     p.add_argument("--fps", type=_fps_arg, default=SKYBRUSH_CSV_FPS, help="samples per second of the skybrush-csv "
                    "export, > 0 and <= 100 (default: %(default)s; Skybrush Studio's own default is 4)")
     args = p.parse_args(argv)
     from .csvexport import write_csv_dir, write_skybrush_csv_dir
     from .io import check_output_path, read_show, write_atomic
+    from .skyb import skyb_warnings, write_skyb_dir
     from .skyc import skyc_bytes, skyc_warnings
 
     try:
@@ -90,6 +93,11 @@ def export_main(argv: Sequence[str] | None = None) -> int:
             for warning in skyc_warnings(show):
                 print(f"clipswarm export: warning: {warning}", file=sys.stderr)
             print(f"wrote {args.out} ({show.drone_count} drones, {show.duration_s:.1f} s)")
+        elif args.to == "skyb":
+            paths = write_skyb_dir(show, args.out)
+            for warning in skyb_warnings(show):
+                print(f"clipswarm export: warning: {warning}", file=sys.stderr)
+            print(f"wrote {len(paths)} Skybrush .skyb files into {args.out} ({show.duration_s:.1f} s)")
         elif args.to == "skybrush-csv":
             paths = write_skybrush_csv_dir(show, args.out, args.fps)
             print(f"wrote {len(paths)} Skybrush CSV files into {args.out}")

@@ -27,6 +27,11 @@ class ExportError(ShowError):
     """An exporter cannot represent this show (e.g. a Skybrush limit is exceeded)."""
 
 
+class SkybFormatError(ShowError):
+    """A Skybrush binary show file (.skyb) is malformed: marker, version, checksum or a block. One line,
+    naming the byte offset."""
+
+
 class SettingError(ShowError, ValueError):
     """A setting (a config dataclass field, or the command-line flag made from it) is out of range.
 
