@@ -79,3 +79,37 @@ class PreflightFailed(GcsError):
 
 class FlightAborted(GcsError):
     """The flight could not start or was stopped before the show began (vehicles were left safe)."""
+
+
+class FtpError(GcsError):
+    """A MAVLink FTP operation on a vehicle failed (base of the FTP errors); names vehicle, operation and path."""
+
+    def __init__(self, sysid: int, op: str, path: str, detail: str) -> None:
+        self.sysid, self.op, self.path, self.detail = sysid, op, path, detail
+        super().__init__(f"vehicle sysid {sysid}: FTP {op} {path}: {detail}")
+
+
+class FtpNak(FtpError):
+    """The vehicle refused an FTP request (a NAK); ``code`` is MAV_FTP_ERR, ``errno`` the vehicle's errno
+    when it sent one (code FailErrno)."""
+
+    def __init__(self, sysid: int, op: str, path: str, code: int, code_name: str, errno: int | None = None) -> None:
+        self.code, self.code_name, self.errno = code, code_name, errno
+        why = f"{code_name} (errno {errno})" if errno is not None else code_name
+        super().__init__(sysid, op, path, f"refused: {why}")
+
+
+class FtpTimeout(FtpError):
+    """An FTP request went unanswered after every retry (and every resume the upload allows)."""
+
+    def __init__(self, sysid: int, op: str, path: str, attempts: int, timeout_s: float) -> None:
+        self.attempts, self.timeout_s = attempts, timeout_s
+        super().__init__(sysid, op, path, f"not answered after {attempts} attempts ({timeout_s:g} s each)")
+
+
+class FtpCrcMismatch(FtpError):
+    """The file the vehicle holds after an upload is not the file sent (CalcFileCRC32 disagrees)."""
+
+    def __init__(self, sysid: int, path: str, local_crc: int, remote_crc: int) -> None:
+        self.local_crc, self.remote_crc = local_crc, remote_crc
+        super().__init__(sysid, "upload", path, f"CRC32 mismatch: sent {local_crc:08X}, vehicle has {remote_crc:08X}")

@@ -201,6 +201,8 @@ class Link:
             s.timestamp = wall_timestamp()
             s.allow_unsigned_callback = lambda _mav, _msg_id: False
         self.on_ack: Callable[[Link, Any], None] | None = None
+        #: FILE_TRANSFER_PROTOCOL replies go here (gcs.ftp.FtpClient installs itself)
+        self.on_ftp: Callable[[Link, Any], None] | None = None
 
     @property
     def sock(self) -> Any:
@@ -295,6 +297,8 @@ class Link:
             st.param_wall_s[name] = now
         elif kind == "COMMAND_ACK" and self.on_ack is not None:
             self.on_ack(self, msg)
+        elif kind == "FILE_TRANSFER_PROTOCOL" and self.on_ftp is not None:
+            self.on_ftp(self, msg)
 
     # ------------------------------------------------------------------ sending
     def heartbeat(self) -> None:
