@@ -243,6 +243,16 @@ def check_show(show: Show, name: str, exe: Path, formats, trajectory, work: Path
     lines, got = play(exe, files, t, work)
     _, got_server = play(exe, server_files, t, work)
     play_s = time.perf_counter() - tic
+    # negative control: one flipped bit in a trajectory value must fail both CRC checks
+    bad = bytearray(ours[0])
+    bad[20] ^= 0x04
+    (folder / "corrupt.skyb").write_bytes(bytes(bad))
+    corrupt_line = play(exe, [folder / "corrupt.skyb"], t[:2], work)[0][0]
+    try:
+        asyncio.run(_server_read(formats, bytes(bad)))
+        server_refused = "read it"
+    except RuntimeError as exc:
+        server_refused = str(exc)
     parsed_ok = all(" parser=0 version=2 features=1 blocks=1:" in ln and ln.endswith("trajectory=0 lights=0")
                     for ln in lines)
     want_pos, _, _ = show.sample_positions(t)  # (N, T, 3)
@@ -265,6 +275,9 @@ def check_show(show: Show, name: str, exe: Path, formats, trajectory, work: Path
         "libskybrush_max_colour_diff": int(rgb_diff.max()),
         "mismatches_within_10ms_of_a_light_keyframe": int(sum(d <= 0.0100001 for d in near)),
         "skybrush_server_reader_ok": server_reader_ok,
+        "scales": sorted({read_skyb(b).block(1)[0] for b in ours}),
+        "corrupted_copy_libskybrush": corrupt_line.split(" ", 1)[1][:40],
+        "corrupted_copy_skybrush_server": server_refused[:60],
         "identical_to_skybrush_server_writer": f"{same_bytes}/{show.drone_count}",
         "light_block_identical": f"{same_lights}/{show.drone_count}",
         "same_as_server_but_segment_durations": f"{sum(ok for ok, _ in structure)}/{show.drone_count}",

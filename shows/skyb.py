@@ -128,8 +128,8 @@ def _segments(drone: Drone) -> tuple[np.ndarray, list[_Segment], int]:
         done_ms = 0
         for j in range(1, pieces + 1):
             end_ms = dur if j == pieces else int(round(dur * j / pieces))
-            if j < pieces:
-                head, pts = _split(pts, (end_ms - done_ms) / (dur - done_ms))
+            if j < pieces:  # equal pieces, split as skybrush-server does (1/n of what is left)
+                head, pts = _split(pts, 1.0 / (pieces - j + 1))
             else:
                 head = pts
             out.append(_Segment(end_ms - done_ms, head))
