@@ -175,9 +175,10 @@ def encode_drone(show: Show, index: int) -> bytes:
     CRC32, a trajectory block then a light program block (the order skybrush-server writes).
 
     This is the file a ground station uploads for the Skybrush firmware's onboard playback: skybrush-server
-    puts it on the vehicle as ``/collmot/show.skyb`` over MAVLink FTP, then sends MAV_CMD_USER_2 (command
-    code 0) with the show orientation (:func:`shows.skybrush.orientation_deg`, the bearing of X) and the
-    origin (latitude and longitude × 1e7, AMSL in mm or -32768000 for none), the same for every drone.
+    puts it on the vehicle as ``/collmot/show.skyb`` over MAVLink FTP, then sends COMMAND_INT
+    MAV_CMD_USER_2 (31011, frame GLOBAL) with param1 = 0 (the "set show origin" code), param4 = the
+    orientation (:func:`shows.skybrush.orientation_deg`, the bearing of X), x, y = latitude, longitude
+    × 1e7 and z = AMSL in mm (-32768000 for none), the same for every drone.
     The trajectory starts at t = 0 of the show (the firmware's show clock, started by the GCS), in the
     show frame's metres; before its first keyframe a drone sits at its first position, after its last
     at its last. Raises ExportError (one line naming the drone) when the drone cannot be written: a
