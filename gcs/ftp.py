@@ -92,7 +92,7 @@ class Nak(IntEnum):
 
 #: how errors name the operations
 OP_NAMES = {op: "".join(w.capitalize() for w in op.name.split("_")) for op in Op}
-OP_NAMES[Op.CALC_FILE_CRC32] = "CalcFileCRC32"
+OP_NAMES.update({Op.CALC_FILE_CRC32: "CalcFileCRC32", Op.OPEN_FILE_RO: "OpenFileRO", Op.OPEN_FILE_WO: "OpenFileWO"})
 
 
 def crc32_ardupilot(data: bytes, crc: int = 0) -> int:
@@ -553,13 +553,10 @@ def _upload_body(ch: _Channel, path: str, data: bytes, cfg: FtpConfig, res: Uplo
                 acked += len(late.request.data)
             else:
                 todo.appendleft(late.request.offset)
-        if res.resumes >= cfg.resumes:
-            raise _nak_error(ch, done, path)
-        res.resumes += 1
-        yield from _terminate(ch)
-        ch.session = (ch.session + 1) & 0xFF
-        yield from _open(ch, Op.OPEN_FILE_WO, path)
-        todo = deque(sorted(todo))
+        fresh = yield from _resume(ch, path, done, cfg, res)
+        todo = deque(range(0, total, DATA_BYTES)) if fresh else deque(sorted(todo))
+        if fresh:
+            acked = 0
     closed = yield from _terminate(ch)
     if not closed:
         raise FtpTimeout(sysid, "TerminateSession", path, cfg.retries + 1, cfg.reply_timeout_s)
@@ -572,6 +569,27 @@ def _upload_body(ch: _Channel, path: str, data: bytes, cfg: FtpConfig, res: Uplo
     if on_progress is not None:
         on_progress(sysid, total, total)
     return res
+
+
+def _resume(ch: _Channel, path: str, broke: _Done, cfg: FtpConfig, res: UploadResult) -> Generator[_Step, Any, bool]:
+    """After a session break: close the old session, open the file again (OpenFileWO, a new session);
+    True when the file had gone and was created anew (everything is to be written again)."""
+    while True:
+        if res.resumes >= cfg.resumes:
+            raise _nak_error(ch, broke, path)
+        res.resumes += 1
+        yield from _terminate(ch)
+        ch.session = (ch.session + 1) & 0xFF
+        try:
+            yield from _open(ch, Op.OPEN_FILE_WO, path)
+            return False
+        except FtpTimeout:
+            continue  # the link is still down: another try, while there are resumes left
+        except FtpNak as exc:
+            if exc.code != Nak.FILE_NOT_FOUND:
+                raise
+        yield from _open(ch, Op.CREATE_FILE, path)
+        return True
 
 
 def _read(ch: _Channel, path: str) -> _Op:
@@ -605,10 +623,16 @@ def _read(ch: _Channel, path: str) -> _Op:
                 buf[late.reply.offset:late.reply.offset + len(late.reply.data)] = late.reply.data
             elif late.reply is None or late.reply.nak != Nak.END_OF_FILE:
                 todo.appendleft(late.request.offset)
-        breaks += 1
-        yield from _terminate(ch)
-        ch.session = (ch.session + 1) & 0xFF
-        yield from _open(ch, Op.OPEN_FILE_RO, path)
+        while True:
+            breaks += 1
+            yield from _terminate(ch)
+            ch.session = (ch.session + 1) & 0xFF
+            try:
+                yield from _open(ch, Op.OPEN_FILE_RO, path)
+                break
+            except FtpTimeout:
+                if breaks >= cfg.resumes:
+                    raise
     yield from _terminate(ch)
     return bytes(buf)
 
