@@ -57,6 +57,66 @@ class ControllerGains:
 
 
 @dataclass(frozen=True)
+class ShowConfig:
+    """Skybrush's drone-show parameters (``SHOW_*`` of the fork's AC_DroneShowManager, CMCopter-4.5), with the
+    fork's defaults. Units are the parameters' own (1e-7 degrees, mm, degrees, seconds of GPS week)."""
+
+    #: SHOW_START_TIME: start of the show, GPS time of week, s (-1: none). Volatile: -1 at every boot
+    start_time_gps_s: int = -1
+    #: SHOW_START_AUTH: 0 revoked, 1 live, 2 rehearsal, 3 lights only. Volatile: 0 at every boot
+    start_auth: int = 0
+    #: SHOW_ORIGIN_LAT / _LNG: show origin, 1e-7 degrees (0: not set)
+    origin_lat_e7: int = 0
+    origin_lng_e7: int = 0
+    #: SHOW_ORIGIN_AMSL: altitude of the show origin above mean sea level, mm (< -9999999: not set, the show
+    #: is flown relative to home)
+    origin_amsl_mm: int = -10000000
+    #: SHOW_ORIENTATION: the show's x axis, degrees clockwise from north (< 0: not set)
+    orientation_deg: float = -1.0
+    #: SHOW_MODE_BOOT: bit 0 boot in show mode, bit 1 enter it when authorised
+    mode_boot: int = 2
+    #: SHOW_GROUP
+    group: int = 0
+    #: SHOW_SYNC_MODE: 0 countdown (DATA16 start packets), 1 GPS time (SHOW_START_TIME)
+    sync_mode: int = 1
+    #: SHOW_POST_ACTION: 0 loiter, 1 land, 2 RTL, 3 RTL if back over the takeoff point, else land
+    post_action: int = 1
+    #: SHOW_CTRL_MODE: bit 0 velocity feed-forward, bit 1 acceleration feed-forward
+    ctrl_mode: int = 1
+    #: SHOW_CTRL_RATE: trajectory setpoints per second
+    ctrl_rate_hz: int = 10
+    #: SHOW_VEL_FF_GAIN
+    vel_ff_gain: float = 1.0
+    #: SHOW_TAKEOFF_ALT: climb this much at the start before following the trajectory, m
+    takeoff_alt_m: float = 2.5
+    #: SHOW_TAKEOFF_ERR: farther than this from the takeoff point (horizontally) and it will not start, m (0: off)
+    takeoff_err_m: float = 3.0
+    #: SHOW_MAX_XY_ERR / _Z_ERR: drift from the trajectory reported in the status packet, m
+    max_xy_err_m: float = 3.0
+    max_z_err_m: float = 3.0
+    #: SHOW_PRE_LIGHTS: brightness of the ground status lights (0 off, 1 25 %, 2 50 %, 3 100 %, > 3 percent)
+    pre_lights: int = 2
+    #: SHOW_LED0_*: where the show light goes (hardware; kept as values only)
+    led0_type: int = 0
+    led0_chan: int = 0
+    led0_count: int = 16
+    led0_gamma: float = 1.0
+    led0_wtemp: float = 0.0
+    led0_minbri: float = 0.0
+    #: SHOW_HFENCE_*: hard fence (kept as values only: not simulated)
+    hfence_en: int = 0
+    hfence_dist_m: float = 25.0
+    hfence_to_s: float = 5.0
+    #: SHOW_BFENCE_*: bubble fence around the trajectory during the performance
+    bfence_en: int = 1
+    bfence_dxy_m: float = 10.0
+    bfence_dz_m: float = 10.0
+    bfence_to_s: float = 5.0
+    #: SHOW_BFENCE_ACT: 0 none, 1 report, 2 flash lights, 3 RTL, 4 land, 5 disarm
+    bfence_act: int = 1
+
+
+@dataclass(frozen=True)
 class VehicleConfig:
     """Behaviour of one vehicle. Fields map onto ArduPilot-named parameters (see ``sitl.params``); the
     defaults are stock ArduPilot Copter 4.5.7's (copter.parm SITL defaults) where a show can tell."""
@@ -122,6 +182,8 @@ class VehicleConfig:
     extra2_hz: float = 0.0
     airframe: AirframeConfig = field(default_factory=AirframeConfig)
     gains: ControllerGains = field(default_factory=ControllerGains)
+    #: Skybrush's drone-show parameters (SHOW_*)
+    show: ShowConfig = field(default_factory=ShowConfig)
 
 
 @dataclass(frozen=True)
@@ -135,3 +197,6 @@ class SimConfig:
     control_hz: float = 100.0
     #: lock-step frame: every process waits for the others after this much simulated time, seconds
     frame_s: float = 0.05
+    #: the vehicles' GPS clock: UNIX time at simulated time 0, s (GPS time = this + simulated time, leap
+    #: seconds applied for GPS week/time of week); 0 = the wall clock when the fleet (or World) starts
+    gps_epoch_unix_s: float = 0.0

@@ -125,7 +125,8 @@ GROUPS: dict[str, tuple[int, ...]] = {
 }
 #: messages a GCS may ask for by SET_MESSAGE_INTERVAL besides the groups' (none is sent unasked)
 STREAMABLE = (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-              mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+              mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+              mavlink.MAVLINK_MSG_ID_DATA16)
 
 
 class Endpoint:
@@ -440,6 +441,8 @@ class Endpoint:
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.send_autopilot_version,
             mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: self.send_origin,
             mavlink.MAVLINK_MSG_ID_VFR_HUD: self.send_vfr_hud,
+            mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: self.send_system_time,
+            mavlink.MAVLINK_MSG_ID_DATA16: self.send_show_status,
         }
 
     def send_heartbeat(self) -> None:
@@ -455,7 +458,7 @@ class Endpoint:
         # navigating modes (not LAND), armed
         base = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
                 | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
-        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LOITER, Mode.BRAKE):
+        if v.mode in (Mode.GUIDED, Mode.RTL, Mode.LOITER, Mode.BRAKE, Mode.DRONE_SHOW):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if v.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -568,6 +571,16 @@ class Endpoint:
     def send_ftp(self, payload: bytes, target_system: int, target_component: int) -> None:
         """FILE_TRANSFER_PROTOCOL (one reply of the vehicle's FTP server) to its requester."""
         self.mav.file_transfer_protocol_send(0, target_system, target_component, list(payload))
+
+    def send_system_time(self) -> None:
+        """SYSTEM_TIME: the vehicle's GPS clock as UNIX time (us) and its boot time (ms)."""
+        v = self.vehicle
+        self.mav.system_time_send(int((v.gps_epoch_unix_s + v.time_s) * 1e6), self.time_boot_ms())
+
+    def send_show_status(self) -> None:
+        """DATA16 type 0x5B: Skybrush's drone-show status packet (14 bytes, sitl.show.DroneShow.status_payload)."""
+        payload = self.vehicle.show.status_payload()
+        self.mav.data16_send(0x5B, len(payload), payload.ljust(16, b"\0"))
 
     def send_ack(self, command: int, result: int, target_system: int, target_component: int) -> None:
         """COMMAND_ACK to the sender of a command."""

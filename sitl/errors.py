@@ -33,3 +33,7 @@ class ParamRefused(SitlError):
     def __init__(self, name: str, value: float, reason: str) -> None:
         self.name, self.value, self.reason = name, value, reason
         super().__init__(f"Param denied {name}: {reason}")
+
+
+class ShowFileError(SitlError):
+    """A ``.skyb`` show file the vehicle cannot load (bad header, CRC, truncated block or segment)."""

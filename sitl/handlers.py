@@ -84,6 +84,10 @@ class Handlers:
             "SET_POSITION_TARGET_LOCAL_NED": self.set_position_target_local,
             "SET_POSITION_TARGET_GLOBAL_INT": self.set_position_target_global,
             "LED_CONTROL": self.led_control,
+            "DATA16": self.data_packet,
+            "DATA32": self.data_packet,
+            "DATA64": self.data_packet,
+            "DATA96": self.data_packet,
             "PARAM_REQUEST_LIST": self.param_request_list,
             "PARAM_REQUEST_READ": self.param_request_read,
             "PARAM_SET": self.param_set,
@@ -115,7 +119,11 @@ class Handlers:
         if m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
             return False
         params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
-        result = self.command(m.command, params, None)
+        if m.command in (mavlink.MAV_CMD_USER_1, mavlink.MAV_CMD_USER_2):
+            # ArduPilot runs a COMMAND_LONG as COMMAND_INT: x, y = (int32) param5, param6 for these
+            result = self.v.show.command(m.command, m.param1, m.param4, _c_int(m.param5), _c_int(m.param6), m.param7)
+        else:
+            result = self.command(m.command, params, None)
         self.ep.send_ack(m.command, result, m.get_srcSystem(), m.get_srcComponent())
         return True
 
@@ -124,7 +132,10 @@ class Handlers:
         if m.target_component not in (0, mavlink.MAV_COMP_ID_AUTOPILOT1):
             return False
         params = (m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z)
-        result = self.command(m.command, params, m.frame)
+        if m.command in (mavlink.MAV_CMD_USER_1, mavlink.MAV_CMD_USER_2):
+            result = self.v.show.command(m.command, m.param1, m.param4, m.x, m.y, m.z)  # Skybrush's commands
+        else:
+            result = self.command(m.command, params, m.frame)
         self.ep.send_ack(m.command, result, m.get_srcSystem(), m.get_srcComponent())
         return True
 
@@ -258,9 +269,18 @@ class Handlers:
         # position target is held for ever
         return v.set_guided_target(target, stream=use_vel or use_acc)
 
+    def data_packet(self, m: Any) -> bool:
+        """DATA16/32/64/96: Skybrush's GCS packets (type 0x5C: start time and authorisation)."""
+        n = min(int(m.len), len(m.data))
+        return self.v.show.handle_data(int(m.type), bytes(m.data[:n]))
+
     def led_control(self, m: Any) -> bool:
         """LED_CONTROL: custom_len 3 (RGB) or 4 (RGB + flash rate, Hz; flashing not simulated: the colour
-        is shown solid) sets the light, as ArduPilot's AP_Notify with NTF_LED_OVERRIDE."""
+        is shown solid) sets the light, as ArduPilot's AP_Notify with NTF_LED_OVERRIDE. Instance 42 with
+        pattern 42 is Skybrush's light signal (the drone-show manager's, in every mode)."""
+        if m.instance == 42 and m.pattern == 42 and self.v.show.handle_led_control(
+                m.target_system, m.custom_len, bytes(m.custom_bytes)):
+            return True
         if m.custom_len not in (3, 4):
             return False
         r, g, b = (int(x) for x in m.custom_bytes[:3])
@@ -351,6 +371,13 @@ class Handlers:
             return True
         self.ep.send_timesync(time.monotonic_ns(), m.ts1)
         return True
+
+
+def _c_int(x: float) -> int:
+    """C's (int32_t) cast of a float as ArduPilot's COMMAND_LONG conversion does it (NaN -> 0)."""
+    if not math.isfinite(x):
+        return 0
+    return max(-2**31, min(2**31 - 1, int(x)))
 
 
 def _param_name(raw: Any) -> str:

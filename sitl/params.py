@@ -68,6 +68,59 @@ PARAMS: dict[str, ParamSpec] = {
     "SR0_EXTRA2": ParamSpec("extra2_hz", 1.0, 0, 50, "Hz"),
 }
 
+#: Skybrush's drone-show parameters (its fork's AC_DroneShowManager var_info, CMCopter-4.5): name -> spec on
+#: ``VehicleConfig.show``; ranges are the fork's @Range, or its @Values where it gives no range
+_SB = "Skybrush fork"
+PARAMS.update({
+    "SHOW_START_TIME": ParamSpec("show.start_time_gps_s", 1.0, -1, 604799, "s", _SB),
+    "SHOW_ORIGIN_LAT": ParamSpec("show.origin_lat_e7", 1.0, -900000000, 900000000, "1e-7 deg", _SB),
+    "SHOW_ORIGIN_LNG": ParamSpec("show.origin_lng_e7", 1.0, -1800000000, 1800000000, "1e-7 deg", _SB),
+    "SHOW_ORIENTATION": ParamSpec("show.orientation_deg", 1.0, -1, 360, "deg", _SB),
+    "SHOW_START_AUTH": ParamSpec("show.start_auth", 1.0, 0, 3, "", _SB),
+    "SHOW_LED0_TYPE": ParamSpec("show.led0_type", 1.0, 0, 14, "", _SB),
+    "SHOW_LED0_COUNT": ParamSpec("show.led0_count", 1.0, -128, 127, "", _SB),
+    "SHOW_LED0_CHAN": ParamSpec("show.led0_chan", 1.0, -128, 127, "", _SB),
+    "SHOW_MODE_BOOT": ParamSpec("show.mode_boot", 1.0, 0, 3, "", _SB),
+    "SHOW_PRE_LIGHTS": ParamSpec("show.pre_lights", 1.0, 0, 100, "", _SB),
+    "SHOW_CTRL_MODE": ParamSpec("show.ctrl_mode", 1.0, 0, 3, "", _SB),
+    "SHOW_ORIGIN_AMSL": ParamSpec("show.origin_amsl_mm", 1.0, -10000000, 10000000, "mm", _SB),
+    "SHOW_GROUP": ParamSpec("show.group", 1.0, 0, 7, "", _SB),
+    "SHOW_CTRL_RATE": ParamSpec("show.ctrl_rate_hz", 1.0, 1, 50, "Hz", _SB),
+    "SHOW_TAKEOFF_ERR": ParamSpec("show.takeoff_err_m", 1.0, 0, 20, "m", _SB),
+    "SHOW_VEL_FF_GAIN": ParamSpec("show.vel_ff_gain", 1.0, 0, 1, "", _SB),
+    "SHOW_TAKEOFF_ALT": ParamSpec("show.takeoff_alt_m", 1.0, 0, 5, "m", _SB),
+    "SHOW_SYNC_MODE": ParamSpec("show.sync_mode", 1.0, 0, 1, "", _SB),
+    "SHOW_LED0_GAMMA": ParamSpec("show.led0_gamma", 1.0, 1, 5, "", _SB),
+    "SHOW_HFENCE_EN": ParamSpec("show.hfence_en", 1.0, 0, 1, "", _SB),
+    "SHOW_HFENCE_DIST": ParamSpec("show.hfence_dist_m", 1.0, 1, 1000, "m", _SB),
+    "SHOW_HFENCE_TO": ParamSpec("show.hfence_to_s", 1.0, 0, 120, "s", _SB),
+    "SHOW_LED0_WTEMP": ParamSpec("show.led0_wtemp", 1.0, 0, 15000, "K", _SB),
+    "SHOW_MAX_XY_ERR": ParamSpec("show.max_xy_err_m", 1.0, 0, 20, "m", _SB),
+    "SHOW_MAX_Z_ERR": ParamSpec("show.max_z_err_m", 1.0, 0, 20, "m", _SB),
+    "SHOW_POST_ACTION": ParamSpec("show.post_action", 1.0, 0, 3, "", _SB),
+    "SHOW_BFENCE_EN": ParamSpec("show.bfence_en", 1.0, 0, 1, "", _SB),
+    "SHOW_BFENCE_DXY": ParamSpec("show.bfence_dxy_m", 1.0, 0, 1000, "m", _SB),
+    "SHOW_BFENCE_DZ": ParamSpec("show.bfence_dz_m", 1.0, 0, 1000, "m", _SB),
+    "SHOW_BFENCE_TO": ParamSpec("show.bfence_to_s", 1.0, 0, 120, "s", _SB),
+    "SHOW_BFENCE_ACT": ParamSpec("show.bfence_act", 1.0, 0, 5, "", _SB),
+    "SHOW_LED0_MINBRI": ParamSpec("show.led0_minbri", 1.0, 0, 1, "", _SB),
+})
+
+
+def _get_field(cfg: object, path: str) -> object:
+    """``cfg.a.b`` for path 'a.b' (nested frozen dataclasses)."""
+    for part in path.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
+
+
+def _replace_field(cfg: VehicleConfig, path: str, value: object) -> VehicleConfig:
+    """A copy of ``cfg`` with the (possibly nested, 'show.start_auth') field replaced."""
+    head, _, rest = path.partition(".")
+    if not rest:
+        return dataclasses.replace(cfg, **{head: value})
+    return dataclasses.replace(cfg, **{head: _replace_field(getattr(cfg, head), rest, value)})  # type: ignore[arg-type]
+
 #: read-only parameters that are not config fields
 READ_ONLY = ("SYSID_THISMAV", "FRAME_CLASS", "FRAME_TYPE")
 
@@ -88,7 +141,7 @@ def get_param(cfg: VehicleConfig, name: str, sysid: int) -> float | None:
     if name not in PARAMS:
         return None
     spec = PARAMS[name]
-    return float(getattr(cfg, spec.field)) * spec.scale
+    return float(_get_field(cfg, spec.field)) * spec.scale  # type: ignore[arg-type]
 
 
 def refusal(name: str, value: float) -> str:
@@ -101,7 +154,10 @@ def refusal(name: str, value: float) -> str:
         return "not finite"
     if not spec.lo <= value <= spec.hi:
         unit = f" {spec.unit}" if spec.unit else ""
-        return f"range {spec.lo:g}..{spec.hi:g}{unit}"
+        why = f"range {spec.lo:g}..{spec.hi:g}{unit}"
+        if len(f"Param denied {name}: {why}") > 50:  # it goes out as one STATUSTEXT
+            why = f"range +-{spec.hi:g}" if spec.lo == -spec.hi else f"range {spec.lo:g}..{spec.hi:g}"
+        return why
     return ""
 
 
@@ -117,14 +173,14 @@ def set_param(cfg: VehicleConfig, name: str, value: float) -> VehicleConfig | No
     if why:
         raise ParamRefused(name, value, why)
     spec = PARAMS[name]
-    current = getattr(cfg, spec.field)
+    current = _get_field(cfg, spec.field)
     if isinstance(current, bool):
         new: object = bool(round(value))
     elif isinstance(current, int):
         new = int(round(value / spec.scale))
     else:
         new = float(value) / spec.scale
-    return dataclasses.replace(cfg, **{spec.field: new})
+    return _replace_field(cfg, spec.field, new)
 
 
 def config_refusals(cfg: VehicleConfig) -> list[str]:

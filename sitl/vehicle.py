@@ -16,6 +16,7 @@ from sitl.control import CascadeController, Target
 from sitl.dynamics import QuadDynamics
 from sitl.ftp import FileStore
 from sitl.geo import latlon_to_ne, ne_to_latlon
+from sitl.show import DroneShow
 
 
 class Mode(IntEnum):
@@ -27,6 +28,8 @@ class Mode(IntEnum):
     RTL = 6
     LAND = 9
     BRAKE = 17
+    #: Skybrush's drone-show mode (its ArduPilot fork; sitl.show)
+    DRONE_SHOW = 127
 
 
 class Phase(IntEnum):
@@ -38,7 +41,7 @@ class Phase(IntEnum):
     LANDING = 4
 
 
-ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER, Mode.BRAKE)
+ARMABLE_MODES = (Mode.STABILIZE, Mode.GUIDED, Mode.LOITER, Mode.BRAKE, Mode.DRONE_SHOW)
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arming/disarming (ArduPilot's magic number)
 FORCE_MAGIC = 21196.0
 #: rotor thrust while armed on the ground (spin at idle), fraction of max
@@ -117,7 +120,11 @@ class Vehicle:
         self._gps_noise = (0.0, 0.0, 0.0)
         self._next_prearm_text_s = PREARM_REPEAT_S
         self._rng = random.Random(sysid)  # deterministic per vehicle
+        #: the GPS clock: UNIX time at vehicle time 0 (the World sets it; SimConfig.gps_epoch_unix_s)
+        self.gps_epoch_unix_s = 0.0
         self.apply_wind()
+        #: Skybrush's drone-show manager and mode 127 (reads ``self.files`` when the vehicle has a file store)
+        self.show = DroneShow(self)
 
     # ------------------------------------------------------------------ state
     def est_pos_ned_m(self) -> tuple[float, float, float]:
@@ -160,6 +167,13 @@ class Vehicle:
         """True while in the air (taking off, flying or landing)."""
         return self.phase != Phase.ON_GROUND
 
+    def flown_mode(self) -> Mode:
+        """The mode whose logic flies the vehicle now: its mode, or in DRONE_SHOW the one its stage runs
+        (the fork's show mode calls mode_guided/land/rtl/loiter.run())."""
+        if self.mode == Mode.DRONE_SHOW:
+            return Mode(self.show.flown_mode())
+        return self.mode
+
     # ------------------------------------------------------------------ config
     def set_config(self, cfg: VehicleConfig) -> None:
         """Replace the configuration (PARAM_SET)."""
@@ -191,13 +205,26 @@ class Vehicle:
         if mode == Mode.STABILIZE and self.is_flying():
             return False, "STABILIZE is not flown by this SITL"
         if mode in (Mode.RTL, Mode.LAND) and not self.is_flying():
+            if self.mode == Mode.DRONE_SHOW:
+                self.show.exit()
             self.mode = mode  # ArduPilot accepts it on the ground; nothing to do
             return True, ""
         self._enter_mode(mode)
         return True, ""
 
     def _enter_mode(self, mode: Mode) -> None:
+        leaving_show = self.mode == Mode.DRONE_SHOW and mode != Mode.DRONE_SHOW
         self.mode = mode
+        if leaving_show:
+            self.show.exit()
+        if mode == Mode.DRONE_SHOW:
+            self.show.enter()
+            return
+        self.start_submode(mode)
+
+    def start_submode(self, mode: int) -> None:
+        """Set up a mode's targets (entering it, or a drone-show stage that runs it)."""
+        mode = Mode(mode)
         self.holding = False
         self.landed_for_s = 0.0
         if self.phase == Phase.LANDING and mode != Mode.LAND:
@@ -205,6 +232,8 @@ class Vehicle:
         self.setpoint_stream = False
         pos = self.est_pos_ned_m()
         self.ctrl.speed_xy_limit_m_s = self.cfg.max_speed_xy_m_s
+        if mode == Mode.GUIDED and self.phase == Phase.TAKEOFF and not self.spooling():
+            self.phase = Phase.IN_AIR  # GUIDED taken over from a takeoff (a drone-show performance)
         if mode in (Mode.LOITER, Mode.GUIDED, Mode.BRAKE):
             # BRAKE (MAVSDK's "hold" on ArduPilot) stops and holds, as LOITER does without sticks
             self.target = Target(pos_ned_m=pos, yaw_rad=self.dyn.state.yaw_rad)
@@ -264,7 +293,10 @@ class Vehicle:
         self.setpoint_stream = False
 
     def takeoff(self, alt_m: float) -> tuple[bool, str]:
-        """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home; GUIDED, armed and still on the ground only."""
+        """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home; GUIDED, armed and still on the ground only
+        (in DRONE_SHOW: the show's test takeoff to SHOW_TAKEOFF_ALT, then loiter)."""
+        if self.mode == Mode.DRONE_SHOW:
+            return self.show.user_takeoff()
         if self.mode != Mode.GUIDED:
             return False, "Takeoff: mode is not GUIDED"
         if not self.armed:
@@ -279,6 +311,12 @@ class Vehicle:
             # has left the ground: a repeat (a GCS retry after a lost ACK) during the spool-up is
             # accepted and restarts nothing but the target altitude
             return True, ""
+        self.start_takeoff(self.takeoff_alt_m)
+        return True, ""
+
+    def start_takeoff(self, alt_m: float) -> None:
+        """Begin a takeoff to ``alt_m`` above the local frame's zero: spool-up, then the climb."""
+        self.takeoff_alt_m = alt_m
         pos = self.est_pos_ned_m()
         # spool-up first: the target stays on the ground for takeoff_spool_s (ArduPilot: motors spool
         # up, then the throttle ramps until it leaves the ground, about 3 s after the ACK)
@@ -286,7 +324,6 @@ class Vehicle:
         self.takeoff_start_s = self.time_s
         self.phase = Phase.TAKEOFF
         self.ctrl.reset()
-        return True, ""
 
     def land(self) -> tuple[bool, str]:
         """MAV_CMD_NAV_LAND: switch to LAND."""
@@ -335,6 +372,9 @@ class Vehicle:
         """Advance control, physics, battery and failsafes by one physics step."""
         self.time_s += dt
         s = self.dyn.state
+        self.show.update()
+        if self.mode == Mode.DRONE_SHOW:
+            self.show.run(dt)
         if self.armed and self.phase != Phase.ON_GROUND:
             self._mode_logic(dt)
             pos = self.est_pos_ned_m()
@@ -369,6 +409,7 @@ class Vehicle:
 
     def _mode_logic(self, dt: float) -> None:
         cfg = self.cfg
+        mode = self.flown_mode()
         pos = self.est_pos_ned_m()
         vz = self.dyn.state.vel_ned_m_s[2]
         if self.phase == Phase.TAKEOFF:
@@ -381,25 +422,25 @@ class Vehicle:
                 self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s
                 self.events.say(6, "Takeoff complete")
         tp = self.target.pos_ned_m
-        if self.mode == Mode.GUIDED and tp is not None and self.phase == Phase.IN_AIR and not self.holding:
+        if mode == Mode.GUIDED and tp is not None and self.phase == Phase.IN_AIR and not self.holding:
             # between setpoints the position target moves on with its velocity (ArduPilot's pos-vel
             # guided mode), so a 10-20 Hz stream does not make a staircase
             tv = self.target.vel_ned_m_s
             if tv != (0.0, 0.0, 0.0):
                 self.target.pos_ned_m = (tp[0] + tv[0] * dt, tp[1] + tv[1] * dt, tp[2] + tv[2] * dt)
-        if self.mode == Mode.GUIDED and self.setpoint_stream and not self.holding:
+        if mode == Mode.GUIDED and self.setpoint_stream and not self.holding:
             if self.time_s - self.last_setpoint_s > cfg.guided_hold_timeout_s:
                 self.holding = True
                 # as ArduPilot: velocity and acceleration zeroed, the last position target held
                 self.target = Target(pos_ned_m=self.target.pos_ned_m or pos, yaw_rad=self.target.yaw_rad)
                 self.events.say(4, "Guided: setpoints lost, holding")
-        if self.mode == Mode.GUIDED and self.holding and cfg.guided_land_timeout_s > 0:
+        if mode == Mode.GUIDED and self.holding and cfg.guided_land_timeout_s > 0:
             if self.time_s - self.last_setpoint_s > cfg.guided_land_timeout_s:
                 self.events.say(2, "Failsafe: setpoints lost, landing")
                 self._enter_mode(Mode.LAND)
-        if self.mode == Mode.RTL:
+        if mode == Mode.RTL:
             self._rtl_logic(pos)
-        if self.mode == Mode.LAND or (self.mode == Mode.RTL and self.rtl_stage == 2):
+        if mode == Mode.LAND or (mode == Mode.RTL and self.rtl_stage == 2):
             self.phase = Phase.LANDING
             speed = cfg.max_speed_down_m_s if -pos[2] > cfg.land_slow_alt_m else cfg.land_speed_m_s
             xy = self.target.pos_ned_m or pos
@@ -453,7 +494,7 @@ class Vehicle:
 
     def _failsafes(self) -> None:
         cfg = self.cfg
-        if cfg.fence_enable and not self.fence_breached and self.mode != Mode.LAND:
+        if cfg.fence_enable and not self.fence_breached and self.flown_mode() != Mode.LAND:
             breach = self._fence_breach(self.est_pos_ned_m())
             if breach:
                 self.fence_breached = True
@@ -462,7 +503,7 @@ class Vehicle:
         self._gcs_failsafe()
         remaining = cfg.battery_capacity_mah - self.consumed_mah
         if (not self.battery_failsafe and cfg.battery_low_mah > 0 and remaining <= cfg.battery_low_mah
-                and self.mode != Mode.LAND):
+                and self.flown_mode() != Mode.LAND):
             self.battery_failsafe = True
             self.events.say(2, "Battery failsafe: landing")
             self._enter_mode(Mode.LAND)
@@ -478,7 +519,7 @@ class Vehicle:
             return
         if self.gcs_failsafe or not cfg.gcs_failsafe or not self.armed or not self.is_flying():
             return
-        if self.mode in (Mode.LAND, Mode.RTL):
+        if self.flown_mode() in (Mode.LAND, Mode.RTL):
             return
         self.gcs_failsafe = True
         if cfg.gcs_failsafe == 1:

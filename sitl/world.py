@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import selectors
+import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -78,6 +79,8 @@ class World:
         self.substeps = int(round(substeps))
         self.dt_s = 1.0 / self.sim.control_hz
         self.time_s = 0.0
+        #: UNIX time at simulated time 0: every vehicle's GPS clock reads this + time_s (SimConfig)
+        self.gps_epoch_unix_s = self.sim.gps_epoch_unix_s or time.time()
         self.steps = 0
         self.vehicles: dict[int, Vehicle] = {}
         self.endpoints: dict[int, Endpoint] = {}
@@ -95,6 +98,7 @@ class World:
                 dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
                 v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
+                v.gps_epoch_unix_s = self.gps_epoch_unix_s
                 try:
                     ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client,
                                   spec.tcp_server)
