@@ -358,7 +358,8 @@ class FtpServer:
             elif data is not None:
                 del data[:]  # O_TRUNC
         if data is None or err:
-            return _errno(reply, err or errno.ENOENT)
+            # a directory too: ArduPilot's posix open() refuses it with errno left at ENOENT
+            return _errno(reply, errno.ENOENT)
         p = store.norm(path)
         assert p is not None  # lookup found it
         self.open = _Open(p, data, write)
@@ -423,6 +424,7 @@ class FtpServer:
             data, err = store.lookup(path)
             if data is not None:
                 return replace(reply, opcode=Op.ACK, size=4, data=struct.pack("<I", crc32_ardupilot(bytes(data))))
+            err = errno.ENOENT  # a directory too (its open fails), as ArduPilot SITL answers
         else:
             err = store.remove(path)
         return _errno(reply, err) if err else replace(reply, opcode=Op.ACK)
@@ -445,10 +447,12 @@ class FtpServer:
             return _nak(reply, Nak.INVALID_DATA_SIZE)
         entries = self.store.listdir(path)
         if entries is None:
-            _, err = self.store.lookup(path)
-            return _errno(reply, errno.ENOTDIR if err == errno.EISDIR else errno.ENOENT)
-        # an entry is "F<name>\t<size>\0" or "D<name>\0", followed by the terminator snprintf writes: two
-        # NULs between entries, as ArduPilot packs them; entries that never fit are skipped
+            data, _ = self.store.lookup(path)
+            return _errno(reply, errno.ENOTDIR if data is not None else errno.ENOENT)
+        # as ArduPilot SITL's posix readdir: "." and ".." are entries too (first here; readdir's order is
+        # the file system's). An entry is "F<name>\t<size>\0" or "D<name>\0", followed by the terminator
+        # snprintf writes: two NULs between entries, as ArduPilot packs them
+        entries = [(".", True, 0), ("..", True, 0), *entries]
         texts = [(f"D{n}" if is_dir else f"F{n}\t{size}").encode("latin-1") + b"\0" for n, is_dir, size in entries]
         i, skip = 0, req.offset
         while skip > 0:  # skip ``offset`` entries (those that could be sent at all)

@@ -109,9 +109,12 @@ def test_upload_crc_listing_and_hook(ftp) -> None:
     ftp.one(Op.CREATE_DIRECTORY, b"/collmot/sub")
     r = ftp.one(Op.LIST_DIRECTORY, b"/collmot")
     # ArduPilot packs "F<name>\t<size>\0" / "D<name>\0" and snprintf's terminator: two NULs between entries
-    assert r.data[:r.size] == b"Fshow.skyb\t512\0\0Dsub\0\0"
-    assert _nak(ftp.one(Op.LIST_DIRECTORY, b"/collmot", offset=2)) == Nak.END_OF_FILE
-    assert ftp.one(Op.LIST_DIRECTORY, b"/collmot", offset=1).data[:6] == b"Dsub\0\0"
+    # (and "." and ".." first, as ArduPilot SITL's readdir lists them)
+    assert r.data[:r.size] == b"D.\0\0D..\0\0Fshow.skyb\t512\0\0Dsub\0\0"
+    assert _nak(ftp.one(Op.LIST_DIRECTORY, b"/collmot", offset=4)) == Nak.END_OF_FILE
+    assert ftp.one(Op.LIST_DIRECTORY, b"/collmot", offset=3).data[:6] == b"Dsub\0\0"
+    r = ftp.one(Op.LIST_DIRECTORY, b"/collmot/show.skyb")
+    assert (r.data[0], r.data[1]) == (Nak.FAIL_ERRNO, 20)  # ENOTDIR
 
 
 def test_a_repeated_request_is_answered_from_the_last_reply_not_done_again(ftp) -> None:
@@ -134,6 +137,8 @@ def test_a_repeated_request_is_answered_from_the_last_reply_not_done_again(ftp) 
 
 def test_naks_as_ardupilot(ftp) -> None:
     assert _nak(ftp.one(Op.OPEN_FILE_RO, b"/nope")) == Nak.FILE_NOT_FOUND
+    assert _nak(ftp.one(Op.OPEN_FILE_RO, b"/collmot")) == Nak.FILE_NOT_FOUND  # a directory (ArduPilot SITL)
+    assert _nak(ftp.one(Op.CALC_FILE_CRC32, b"/collmot")) == Nak.FILE_NOT_FOUND
     assert _nak(ftp.one(Op.CREATE_FILE, b"/nodir/x")) == Nak.FILE_NOT_FOUND
     assert _nak(ftp.one(Op.OPEN_FILE_RO, b"/collmot/x", size=3)) == Nak.INVALID_DATA_SIZE  # size != strlen
     assert _nak(ftp.one(Op.WRITE_FILE, b"x" * 10, size=240)) == Nak.INVALID_DATA_SIZE
