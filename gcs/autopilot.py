@@ -58,16 +58,20 @@ def accelerations(show: Show) -> tuple[float, float]:
     return max(h, show.safety.max_accel_m_s2), v
 
 
-def show_needs(show: Show) -> list[ParamNeed]:
-    """Every parameter requirement of ``show`` (ArduPilot Copter 4.5 names and units)."""
+def show_needs(show: Show, onboard: bool = False) -> list[ParamNeed]:
+    """Every parameter requirement of ``show`` (ArduPilot Copter 4.5 names and units). ``onboard``: the
+    vehicles fly the show themselves (Skybrush's firmware): their lights are their own (no
+    NTF_LED_OVERRIDE), and one that loses the ground station flies on (FS_GCS_ENABLE 0)."""
     acc_xy, acc_z = accelerations(show)
     # ArduPilot accepts WPNAV_ACCEL 50..500 and WPNAV_ACCEL_Z 50..500 cm/s/s
     xy = min(500, max(50, math.ceil(acc_xy * 100.0 - 1e-6)))
     z = min(500, max(50, math.ceil(max(acc_z * 1.5, 1.0) * 100.0 - 1e-6)))
-    return [
+    link = [ParamNeed("FS_GCS_ENABLE", 0, False, "a vehicle flying its show onboard flies on when the ground "
+                      "station is lost (as Skybrush's firmware is flown); it would land or RTL")] if onboard else [
         ParamNeed("NTF_LED_OVERRIDE", 1, False, "LED_CONTROL is ignored without it (a dark show)"),
         ParamNeed("FS_GCS_ENABLE", GCS_FAILSAFE_LAND, False, "a vehicle that loses the ground station must land "
-                  "(0 hovers in GUIDED for ever)"),
+                  "(0 hovers in GUIDED for ever)")]
+    return link + [
         ParamNeed("WPNAV_ACCEL", xy, True, f"the show accelerates at up to {acc_xy:.1f} m/s^2 horizontally"),
         ParamNeed("WPNAV_ACCEL_Z", z, True, f"the show accelerates at up to {acc_z:.1f} m/s^2 vertically"),
         ParamNeed("PSC_JERK_XY", JERK_XY_M_S3, True, "its default 5 m/s^3 lags a show's changes of acceleration"),

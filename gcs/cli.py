@@ -11,7 +11,7 @@ from pathlib import Path
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    from gcs.flightdata import FlightConfig
+    from gcs.flightdata import FlightConfig, OnboardConfig
     from gcs.links import LinkConfig
     from gcs.options import add_options
     from gcs.orca import OrcaConfig
@@ -31,11 +31,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     add_options(p, PreflightConfig)
     add_options(p, LinkConfig)
     add_options(p, OrcaConfig, prefix="orca")
+    add_options(p, OnboardConfig, prefix="onboard")
 
 
 def _configs(args: argparse.Namespace, speedup: float, clock: str):
     from gcs.errors import ConfigError
-    from gcs.flightdata import FlightConfig
+    from gcs.flightdata import FlightConfig, OnboardConfig
     from gcs.links import LinkConfig
     from gcs.options import build
     from gcs.orca import OrcaConfig
@@ -44,7 +45,8 @@ def _configs(args: argparse.Namespace, speedup: float, clock: str):
 
     try:
         orca = build(OrcaConfig, args, prefix="orca")
-        flight = build(FlightConfig, args, orca=orca, speedup=speedup, clock=clock)
+        onboard = build(OnboardConfig, args, prefix="onboard")
+        flight = build(FlightConfig, args, orca=orca, onboard=onboard, speedup=speedup, clock=clock)
         return flight, build(PreflightConfig, args), build(LinkConfig, args)
     except SettingError as exc:
         name = exc.name if exc.name.startswith("--") else "--" + exc.name.replace("_", "-")

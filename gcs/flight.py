@@ -20,7 +20,7 @@ from gcs.clock import ShowClock
 from gcs.errors import FlightAborted
 from gcs.flightdata import FLYING, Event, FlightConfig, FlightRecord, Role
 from gcs.frames import FrameMap
-from gcs.links import COPTER_MODES, Fleet
+from gcs.links import COPTER_MODES, CommandResult, Fleet
 from gcs.orca import OrcaCorrector
 from gcs.plan import timeline
 from gcs.roles import ARM, DISARM, Roles
@@ -50,7 +50,7 @@ class Flight:
         self.on_progress, self.on_event = on_progress, on_event
         #: called with the show time at every tick (rehearsal fault injection)
         self.on_tick: Callable[[float], None] | None = None
-        self.roles = Roles(cfg, self.tl, [link.state for link in fleet.links], fleet, self.event, monotonic)
+        self.roles = self._make_roles(monotonic)
         # the role machine's arrays, shared (never rebound)
         self.role, self.lost, self.crashed = self.roles.role, self.roles.lost, self.roles.crashed
         self.completed = self.roles.completed
@@ -60,6 +60,10 @@ class Flight:
         self.worst = (math.inf, 0, 0, 0.0)
         self._wall0 = monotonic()
         self.t = 0.0
+
+    def _make_roles(self, monotonic: Callable[[], float]) -> Roles:
+        """The role machine (the onboard flight has its own)."""
+        return Roles(self.cfg, self.tl, [link.state for link in self.fleet.links], self.fleet, self.event, monotonic)
 
     # ------------------------------------------------------------------ control
     def request_abort(self, reason: str = "operator abort") -> None:
@@ -74,25 +78,34 @@ class Flight:
             self.on_event(ev)
 
     # ------------------------------------------------------------------ start
-    def _prepare(self) -> None:
-        """GUIDED and armed, every vehicle; on any failure disarm all and raise FlightAborted."""
-        fleet = self.fleet
+    def _prepare(self) -> float:
+        """GUIDED and armed, every vehicle; on any failure disarm all and raise FlightAborted. Returns
+        the show time the clock starts at."""
         for step, cmd, params in (
             ("set mode GUIDED", mavlink.MAV_CMD_DO_SET_MODE,
              (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_MODES["GUIDED"])),
             ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, ARM),
         ):
-            results = fleet.run_commands([(link.sysid, cmd, params) for link in fleet.links])
-            for r in results:
-                if r.attempts > 1:
-                    self.event(r.sysid, "retry", f"{r.command}: {r.attempts} attempts")
-            bad = [r for r in results if not r.ok]
-            if bad or self.roles.abort_requests:
-                self._disarm_all()
-                why = "; ".join(str(r.error) for r in bad[:3]) or self.roles.abort_reason
-                for r in bad:
-                    self.event(r.sysid, "command_failed", str(r.error))
-                raise FlightAborted(f"{step} failed for {len(bad)} vehicle(s): {why}" if bad else f"aborted: {why}")
+            self._all_or_abort(step, [(link.sysid, cmd, params) for link in self.fleet.links])
+        first = np.nanmin(self.tl.liftoff_s) if np.isfinite(self.tl.liftoff_s).any() else 0.0
+        return float(first) - self.cfg.takeoff_lead_s - self.cfg.start_lead_s
+
+    def _all_or_abort(self, step: str, requests: list, accept: Callable[[CommandResult], bool] | None = None
+                      ) -> list[CommandResult]:
+        """Run ``requests`` (as :meth:`Fleet.run_commands`); a failure (not ``accept``-ed) or an abort
+        request disarms every vehicle and raises FlightAborted naming ``step``. Returns the results."""
+        results = self.fleet.run_commands(requests)
+        for r in results:
+            if r.attempts > 1:
+                self.event(r.sysid, "retry", f"{r.command}: {r.attempts} attempts")
+        bad = [r for r in results if not r.ok and not (accept is not None and accept(r))]
+        if bad or self.roles.abort_requests:
+            self._disarm_all()
+            why = "; ".join(str(r.error) for r in bad[:3]) or self.roles.abort_reason
+            for r in bad:
+                self.event(r.sysid, "command_failed", str(r.error))
+            raise FlightAborted(f"{step} failed for {len(bad)} vehicle(s): {why}" if bad else f"aborted: {why}")
+        return results
 
     def _disarm_all(self) -> None:
         fleet = self.fleet
@@ -103,9 +116,7 @@ class Flight:
     def run(self) -> FlightRecord:
         """Fly the whole show; returns the recording (also after an abort)."""
         cfg, mono = self.cfg, self._mono
-        self._prepare()
-        first = np.nanmin(self.tl.liftoff_s) if np.isfinite(self.tl.liftoff_s).any() else 0.0
-        self.clock.start(float(first) - cfg.takeoff_lead_s - cfg.start_lead_s)
+        self.clock.start(self._prepare())
         period_wall = self.dt_show_s / cfg.speedup
         next_wall = mono()
         last_progress = -math.inf
@@ -191,7 +202,7 @@ class Flight:
         self.record.aborted = self.roles.aborted
         self.roles.step(t, pos, plan_pos)
         roles = self.role
-        commanded = ((roles == Role.SHOW) | (roles == Role.ABORT)) & ~self.lost
+        commanded = self._commanded()
         airborne = np.isin(roles, [int(r) for r in FLYING]) & np.isfinite(pos[:, 0])
         # a vehicle that drifts is evidently not following its setpoints: the others avoid it alone
         drifting = self.roles.drift_flagged & (roles == Role.SHOW)
@@ -222,14 +233,21 @@ class Flight:
             self.record.setpoints_sent += 1
         self._leds(t)
         self._separation(t, pos, airborne)
+        self._record_tick(t, pos, plan_pos, corr.corrected)
+
+    def _commanded(self) -> np.ndarray:
+        """(N,) bool: the vehicles that get setpoints this tick (flying their show or aborting, heard)."""
+        return ((self.role == Role.SHOW) | (self.role == Role.ABORT)) & ~self.lost
+
+    def _record_tick(self, t: float, pos: np.ndarray, plan_pos: np.ndarray, corrected: np.ndarray) -> None:
         rec = self.record
         rec.t_s.append(t)
         rec.wall_s.append(self._mono())
         rec.pos_enu_m.append(pos.astype(np.float32))
         rec.plan_enu_m.append(plan_pos.astype(np.float32))
-        rec.role.append(roles.copy())
+        rec.role.append(self.role.copy())
         rec.lost.append(self.lost.copy())
-        rec.corrected.append(corr.corrected.copy())
+        rec.corrected.append(corrected.copy())
 
     # ------------------------------------------------------------------ lights, separation
     def _leds(self, t: float) -> None:

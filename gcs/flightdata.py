@@ -10,7 +10,7 @@ import numpy as np
 
 from gcs.orca import OrcaConfig
 from shows.errors import SettingError
-from shows.flags import bounded, validate
+from shows.flags import bounded, one_of, validate
 
 
 class Role(IntEnum):
@@ -30,8 +30,47 @@ FLYING = (Role.TAKEOFF, Role.SHOW, Role.LAND, Role.FAILSAFE, Role.ABORT)
 
 
 @dataclass(frozen=True)
+class OnboardConfig:
+    """Onboard mode (``--mode onboard``): upload, start and monitoring."""
+
+    countdown_s: float = bounded(20.0, ge=11, le=3600, unit="s")
+    """The show starts this long (show seconds) after the vehicles are configured: the start time (GPS
+    time of week) is now + this. The firmware calibrates its barometer 10 s and starts its motors 8 s
+    before its takeoff, so at least 11 s."""
+    auth: str = one_of("live", ("live", "rehearsal"))
+    """Authorisation scope sent with the start (Skybrush: rehearsal makes the vehicles' bubble fence report only)."""
+    status_hz: float = bounded(2.0, ge=0.2, le=10, unit="Hz")
+    """Show status (DATA16) rate asked of every vehicle."""
+    position_hz: float = bounded(2.0, ge=0.2, le=10, unit="Hz")
+    """LOCAL_POSITION_NED rate asked of every vehicle once the show is uploaded (monitoring only)."""
+    link_timeout_s: float = bounded(3.0, ge=0.5, le=60, unit="s")
+    """A vehicle silent this long (show seconds) is lost: it flies its show unheard (an obstacle to an abort)."""
+    resend_s: float = bounded(1.0, ge=0.1, le=60, unit="s")
+    """The start time and authorisation are sent again this often (show seconds) to each vehicle whose
+    status does not confirm them yet."""
+    confirm_by_s: float = bounded(9.0, ge=0, le=600, unit="s")
+    """A vehicle whose status has not confirmed the start and the authorisation this long (show seconds)
+    before its takeoff is held on the ground (the firmware arms 8 s before)."""
+    late_start_s: float = bounded(7.0, ge=0, le=600, unit="s")
+    """A vehicle still on the ground this long after its takeoff time missed the start: held on the
+    ground (the firmware gives up 5 s late) and reported."""
+    load_timeout_s: float = bounded(10.0, gt=0, le=600, unit="s")
+    """Wait this long (wall seconds) for every vehicle's status to say the show is loaded, with its origin."""
+    upload_timeout_s: float = bounded(120.0, gt=0, le=3600, unit="s")
+    """The whole fleet's upload may take this long (wall seconds)."""
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+@dataclass(frozen=True)
 class FlightConfig:
     """Every flight default (shown by ``clipswarm fly --help``)."""
+
+    mode: str = one_of("stream", ("stream", "onboard"))
+    """How the show is flown: stream (setpoints and LED colours from the ground station at rate_hz;
+    stock ArduPilot) or onboard (each vehicle's .skyb uploaded by MAVLink FTP and flown by the vehicle
+    itself from one start time, Skybrush's firmware; the ground station monitors and intervenes)."""
 
     rate_hz: float = bounded(10.0, ge=1, le=50, unit="Hz")
     """Setpoint rate per vehicle, per second of show time."""
@@ -104,6 +143,7 @@ class FlightConfig:
     """A flight that ends early (clock stalled, vehicles not landed in time) waits this long (wall
     seconds) for the LAND commands it sent to be acknowledged."""
     orca: OrcaConfig = field(default_factory=OrcaConfig)
+    onboard: OnboardConfig = field(default_factory=OnboardConfig)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -155,3 +195,6 @@ class FlightRecord:
     completed: list[bool] = field(default_factory=list)
     #: the flight ended because the show clock stood still (no vehicle heard)
     stalled: bool = False
+    #: colour difference (per channel) still counted as the keyframe's colour in ``led_sent`` (0: exact;
+    #: onboard colours known only from the show status are RGB565)
+    led_colour_tol: int = 0

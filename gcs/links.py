@@ -28,7 +28,8 @@ from gcs.transport import Transport, open_transport
 from shows.flags import bounded, validate
 
 #: ArduPilot Copter custom mode numbers
-COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+#: (127 = DRONE_SHOW is Skybrush's firmware: the vehicle flies its uploaded show itself)
+COPTER_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "DRONE_SHOW": 127}
 MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
 #: MAV_RESULT value -> name, for error messages
 RESULT_NAMES = {
@@ -42,7 +43,11 @@ CMD_NAMES = {
     mavlink.MAV_CMD_NAV_LAND: "NAV_LAND",
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: "SET_MESSAGE_INTERVAL",
     mavlink.MAV_CMD_REQUEST_MESSAGE: "REQUEST_MESSAGE",
+    mavlink.MAV_CMD_USER_1: "USER_1",
+    mavlink.MAV_CMD_USER_2: "USER_2",
 }
+#: DATA16 type of the Skybrush firmware's drone show status packet (drone -> GCS)
+SHOW_STATUS_TYPE = 0x5B
 #: type_mask for position + velocity feed-forward (accelerations, yaw and yaw rate ignored)
 MASK_POS_VEL = 0b0000_1101_1100_0000
 #: type_mask for position + velocity + acceleration feed-forward (yaw and yaw rate ignored)
@@ -164,6 +169,14 @@ class VehicleState:
     bad_signature: int = 0
     #: arrival wall times of the latest messages of each type (stream rate checks)
     arrivals: dict[str, deque] = field(default_factory=dict)
+    #: the latest Skybrush show status (DATA16 type 0x5B) payload, and when it came (wall)
+    show_status: bytes | None = None
+    show_status_wall_s: float = -math.inf
+    #: SYSTEM_TIME: the vehicle's UTC (unix seconds) at its boot clock ``system_time_boot_s``
+    system_time_unix_s: float | None = None
+    system_time_boot_s: float | None = None
+    #: the light as the vehicle reports it (DEBUG_VECT "rgb", Skybrush's MAVLink LED): (boot s, (r, g, b))
+    led_reports: deque = field(default_factory=lambda: deque(maxlen=256))
 
     @property
     def mode_name(self) -> str:
@@ -295,6 +308,18 @@ class Link:
             name = name.split("\x00", 1)[0]
             st.params[name] = float(msg.param_value)
             st.param_wall_s[name] = now
+        elif kind == "DATA16" and int(msg.type) == SHOW_STATUS_TYPE:
+            st.show_status = bytes(msg.data[: max(0, min(16, int(msg.len)))])
+            st.show_status_wall_s = now
+        elif kind == "SYSTEM_TIME" and msg.time_unix_usec > 0:
+            st.system_time_unix_s = msg.time_unix_usec / 1e6
+            st.system_time_boot_s = msg.time_boot_ms / 1000.0
+        elif kind == "DEBUG_VECT":
+            name = msg.name if isinstance(msg.name, str) else bytes(msg.name).decode("ascii", "replace")
+            if name.split("\x00", 1)[0] == "rgb":
+                rgb = tuple(int(round(max(0.0, min(1.0, float(c))) * 255)) for c in (msg.x, msg.y, msg.z))
+                # the firmware fills time_usec with AP_HAL::millis() (DroneShowLED_MAVLink): milliseconds
+                st.led_reports.append((msg.time_usec / 1000.0, rgb))
         elif kind == "COMMAND_ACK" and self.on_ack is not None:
             self.on_ack(self, msg)
         elif kind == "FILE_TRANSFER_PROTOCOL" and self.on_ftp is not None:
@@ -314,6 +339,20 @@ class Link:
         """COMMAND_LONG to the vehicle's autopilot (7 params)."""
         p = tuple(params) + (0.0,) * (7 - len(params))
         self.mav.command_long_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p)
+
+    def command_int(self, command: int, params: tuple[float, ...], x: int, y: int, z: float,
+                    frame: int = mavlink.MAV_FRAME_GLOBAL) -> None:
+        """COMMAND_INT to the vehicle's autopilot: params 1-4, then integer x, y and float z."""
+        p = tuple(params)[:4] + (0.0,) * (4 - len(tuple(params)[:4]))
+        self.mav.command_int_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, frame, command, 0, 0,
+                                  *p, int(x), int(y), float(z))
+
+    def data16(self, kind: int, payload: bytes) -> None:
+        """DATA16: ``kind`` and up to 16 bytes (zero-padded; ``len`` says how many count)."""
+        data = bytes(payload)
+        if len(data) > 16:
+            raise ValueError(f"DATA16 carries at most 16 bytes, got {len(data)}")
+        self.mav.data16_send(kind, len(data), list(data + bytes(16 - len(data))))
 
     def param_set(self, name: str, value: float) -> None:
         """PARAM_SET (REAL32); the vehicle answers with PARAM_VALUE."""
@@ -371,6 +410,8 @@ class _Pending:
     sent_wall_s: float
     attempts: int
     done: Callable[[CommandResult], None] | None
+    #: a COMMAND_INT's (x, y, z); None: a COMMAND_LONG
+    xyz: tuple[int, int, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -501,8 +542,10 @@ class Fleet:
 
     # ------------------------------------------------------------------ commands
     def send_command(self, sysid: int, command_id: int, params: tuple[float, ...],
-                     done: Callable[[CommandResult], None] | None = None) -> None:
-        """Send a COMMAND_LONG now; it is retried until acknowledged, then ``done`` (if any) is called.
+                     done: Callable[[CommandResult], None] | None = None,
+                     xyz: tuple[int, int, float] | None = None) -> None:
+        """Send a COMMAND_LONG now (a COMMAND_INT with ``xyz``: params 1-4 and integer x, y, float z);
+        it is retried until acknowledged, then ``done`` (if any) is called.
 
         A COMMAND_ACK names only the command id, so one command of each id can be in flight per
         vehicle: a newer one supersedes an unacknowledged older one, whose ``done`` is then called at
@@ -514,8 +557,14 @@ class Fleet:
         if old is not None:
             err = CommandSuperseded(sysid, old.name, name)
             self._finish(CommandResult(sysid, old.name, False, None, old.attempts, err), old)
-        self.pending[(sysid, command_id)] = _Pending(command_id, name, tuple(params), now, now, 1, done)
-        self.link(sysid).command_long(command_id, params)
+        self.pending[(sysid, command_id)] = _Pending(command_id, name, tuple(params), now, now, 1, done, xyz)
+        self._send(sysid, self.pending[(sysid, command_id)])
+
+    def _send(self, sysid: int, p: _Pending) -> None:
+        if p.xyz is None:
+            self.link(sysid).command_long(p.command_id, p.params, confirmation=min(p.attempts - 1, 255))
+        else:
+            self.link(sysid).command_int(p.command_id, p.params, *p.xyz)
 
     def set_mode(self, sysid: int, mode: str, done: Callable[[CommandResult], None] | None = None) -> None:
         """MAV_CMD_DO_SET_MODE with a Copter custom mode (GUIDED, LAND, RTL, LOITER)."""
@@ -548,15 +597,16 @@ class Fleet:
                 continue
             p.attempts += 1
             p.sent_wall_s = now
-            self.link(key[0]).command_long(p.command_id, p.params, confirmation=min(p.attempts - 1, 255))
+            self._send(key[0], p)
 
     def _finish(self, result: CommandResult, p: _Pending) -> None:
         self.finished.append(result)
         if p.done is not None:
             p.done(result)
 
-    def run_commands(self, requests: list[tuple[int, int, tuple[float, ...]]]) -> list[CommandResult]:
-        """Send (sysid, command_id, params) to many vehicles at once; wait for every ACK or give-up.
+    def run_commands(self, requests: list[tuple]) -> list[CommandResult]:
+        """Send (sysid, command_id, params) to many vehicles at once (or (sysid, command_id, params,
+        xyz): a COMMAND_INT, see :meth:`send_command`); wait for every ACK or give-up.
 
         Returns one result per request, in request order. Requests with the same vehicle and command
         id go one after the other (a COMMAND_ACK cannot tell them apart); the wait is bounded by the
@@ -569,18 +619,19 @@ class Fleet:
 
         def start_ready() -> None:
             for k in list(waiting):
-                sysid, cmd, params = requests[k]
+                sysid, cmd, params, *xyz = requests[k]
                 if (sysid, cmd) in busy:
                     continue
                 waiting.remove(k)
                 busy.add((sysid, cmd))
-                self.send_command(sysid, cmd, params, done=lambda r, k=k, key=(sysid, cmd): finish(k, key, r))
+                self.send_command(sysid, cmd, params, done=lambda r, k=k, key=(sysid, cmd): finish(k, key, r),
+                                  xyz=xyz[0] if xyz else None)
 
         def finish(k: int, key: tuple[int, int], r: CommandResult) -> None:
             results[k] = r
             busy.discard(key)
 
-        waves = max((sum(1 for s, c, _ in requests if (s, c) == (s0, c0)) for s0, c0, _ in requests), default=0)
+        waves = max((sum(1 for r in requests if r[:2] == r0[:2]) for r0 in requests), default=0)
         deadline = time.monotonic() + waves * per_try + 2.0
         start_ready()
         while any(r is None for r in results) and time.monotonic() < deadline:
@@ -588,7 +639,7 @@ class Fleet:
             start_ready()
         for k, r in enumerate(results):
             if r is None:
-                sysid, cmd, params = requests[k]
+                sysid, cmd, params = requests[k][:3]
                 name = command_name(cmd, params)
                 self.pending.pop((sysid, cmd), None)
                 err = CommandTimeout(sysid, name, self.cfg.retries + 1, self.cfg.ack_timeout_s)

@@ -125,10 +125,11 @@ def _wait_prearm_reasons(fleet: Fleet, wait_s: float) -> None:
 
 def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = None,
                   origin_lat_lon_deg: tuple[float, float] | None = None,
-                  fixed: tuple[str, ...] = ()) -> PreflightReport:
+                  fixed: tuple[str, ...] = (), onboard: bool = False) -> PreflightReport:
     """Wait for telemetry from every vehicle (up to the connect timeout), then check each one, and
     raise WPNAV_SPEED_UP/DN to the show's vertical speeds (see :func:`speed_params`; not those named
-    in ``fixed``, which the operator set).
+    in ``fixed``, which the operator set). ``onboard``: the vehicles will fly the show themselves (see
+    :func:`gcs.autopilot.show_needs`).
 
     The show frame is anchored at ``origin_lat_lon_deg``, else at the show's geodetic origin, else
     fitted to the show's homes (see :func:`gcs.frames.homes_fitted`).
@@ -182,7 +183,7 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
             if c.home_error_m > cfg.home_tolerance_m:
                 c.problems.append(f"{c.home_error_m:.1f} m from its show home (> {cfg.home_tolerance_m:g} m)")
     events, warnings = speed_params(fleet, show, checks, cfg.raise_speed_params, fixed)
-    ev2, warn2 = apply_needs(fleet, show_needs(show), {c.sysid: c.problems for c in checks if c.present},
+    ev2, warn2 = apply_needs(fleet, show_needs(show, onboard), {c.sysid: c.problems for c in checks if c.present},
                              cfg.set_show_params, fixed)
     events, warnings = events + ev2, warnings + warn2
     return PreflightReport(checks, frame, origin, extra_warnings + warnings, events)

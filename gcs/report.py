@@ -94,10 +94,10 @@ def led_timing(show: Show, rec: FlightRecord) -> dict:
             t_prev = float(lp.t_s[k - 1])
             start = 0.5 * (tk + t_prev) if lp.fade[k] else tk - tick - 1e-9
             # a fade is sampled once a tick: the colour sent nearest its end may be a tick's step short
-            tol = 0
+            tol = rec.led_colour_tol
             if lp.fade[k]:
                 step = np.abs(want - np.asarray(lp.rgb[k - 1], dtype=np.int64)).max() * tick / max(tk - t_prev, tick)
-                tol = 1 + int(math.ceil(step))
+                tol = max(tol, 1 + int(math.ceil(step)))
             # a colour first sent after the next keyframe was missed (the same colour may come back later)
             stop = float(lp.t_s[k + 1]) + tick if k + 1 < len(lp.t_s) else math.inf
             hit = [t for t, c in mine if start <= t <= stop and np.abs(np.asarray(c) - want).max() <= tol]

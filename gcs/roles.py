@@ -45,6 +45,9 @@ class Roles:
     ``tl`` is the show's timeline, ``event(sysid, kind, text)`` records what happened; arrays are (N,).
     """
 
+    #: what a lost link means for the vehicle (the ``link_lost`` event's text)
+    LOST_TEXT = "no telemetry: avoided as an obstacle at its last position"
+
     def __init__(self, cfg: FlightConfig, tl: Timeline, states: Sequence[VehicleState], commander: Commander,
                  event: Callable[[int, str, str], None], monotonic: Callable[[], float] = time.monotonic) -> None:
         self.cfg, self.tl, self.states, self.cmd, self.event, self._mono = cfg, tl, states, commander, event, monotonic
@@ -85,7 +88,7 @@ class Roles:
             r = Role(self.role[i])
             if (r in FLYING or r == Role.GROUND) and not alive[i] and not self.lost[i]:
                 self.lost[i] = True
-                self.event(st.sysid, "link_lost", "no telemetry: avoided as an obstacle at its last position")
+                self.event(st.sysid, "link_lost", self.LOST_TEXT)
             elif alive[i] and self.lost[i]:
                 self.lost[i] = False
                 self.event(st.sysid, "link_regained", f"heard again (mode {st.mode_name})")
@@ -160,7 +163,7 @@ class Roles:
         cfg, sysid = self.cfg, self.sysid(i)
         if t >= self.tl.land_s[i]:
             self.completed[i] = not self.aborted
-            self.land(i, Role.LAND, "", "")
+            self.end_of_show(i)
             return True
         err = float(np.linalg.norm(pos - plan))
         if err > cfg.drift_land_m:
@@ -198,6 +201,10 @@ class Roles:
             self.event(r.sysid, "retry", f"{r.command}: {r.attempts} attempts")
         if not r.ok:
             self.event(r.sysid, "command_failed", str(r.error))
+
+    def end_of_show(self, i: int) -> None:
+        """Vehicle ``i`` reached its landing time in the show: LAND (its role becomes LAND)."""
+        self.land(i, Role.LAND, "", "")
 
     def land(self, i: int, role: Role, kind: str, text: str) -> None:
         """Vehicle ``i`` becomes ``role`` and is sent LAND; ``kind``/``text``: the event (none when '')."""

@@ -7,10 +7,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.errors import ParamRejected, PreflightFailed
+from gcs.errors import ConfigError, ParamRejected, PreflightFailed
 from gcs.flight import Flight
 from gcs.flightdata import Event, FlightConfig
 from gcs.links import Fleet, LinkConfig
+from gcs.onboard import OnboardFlight
 from gcs.preflight import PreflightConfig, PreflightReport, run_preflight
 from gcs.report import build_report, write_png, write_report, write_rerun
 from shows.model import Show
@@ -32,6 +33,17 @@ class Outcome:
     report: dict | None
 
 
+def show_files(show: Show) -> list[bytes]:
+    """Every drone's ``.skyb`` (onboard mode); ConfigError when the show cannot be written as one."""
+    from shows.errors import ShowError
+    from shows.skyb import encode_drone
+
+    try:
+        return [encode_drone(show, i) for i in range(show.drone_count)]
+    except ShowError as exc:
+        raise ConfigError(f"onboard: the show cannot be flown onboard: {exc}") from exc
+
+
 def png_path(report_json: Path) -> Path:
     """The PNG written beside a report JSON."""
     return report_json.with_suffix(".png")
@@ -51,7 +63,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
              on_event: Callable[[Event], None] | None = None,
              on_tick: Callable[[float], None] | None = None,
              extra: dict | None = None, params: list[tuple[str, float]] | None = None) -> Outcome:
-    """Connect, set ``params`` (PARAM_SET, checked), check, fly, report.
+    """Connect, set ``params`` (PARAM_SET, checked), check, fly (``flight_cfg.mode``: streamed, or
+    onboard, ``flight_cfg.onboard``), report.
 
     Raises PreflightFailed (report attached) when refused, ParamRejected when a vehicle does not take a
     parameter (it keeps its old value, or never answers).
@@ -69,8 +82,10 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
             if failed:
                 more = f" (and {len(failed) - 1} more vehicle(s))" if len(failed) > 1 else ""
                 raise ParamRejected(failed[0], name, value, fleet.param_refusal(failed[0], name) + more)
+        onboard = flight_cfg.mode == "onboard"
+        payloads = show_files(show) if onboard else []
         pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg,
-                            fixed=tuple(name for name, _ in params or []))
+                            fixed=tuple(name for name, _ in params or []), onboard=onboard)
         if on_preflight is not None:
             on_preflight(pre)
         if not pre.ok or pre.frame is None:
@@ -78,7 +93,9 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
                 write_report({"show": show.title, "landed": False, "refused": pre.summary(),
                               "preflight": pre.to_dict(), "events": []}, refused_path(outputs.report_json))
             raise PreflightFailed(pre, pre.summary())
-        flight = Flight(fleet, show, pre.frame, flight_cfg, on_progress=on_progress, on_event=on_event)
+        flight = (OnboardFlight(fleet, show, pre.frame, flight_cfg, payloads, on_progress=on_progress,
+                                on_event=on_event) if onboard else
+                  Flight(fleet, show, pre.frame, flight_cfg, on_progress=on_progress, on_event=on_event))
         flight.on_tick = on_tick
         flight.record.events.extend(Event(0.0, sysid, kind, text) for sysid, kind, text in pre.events)
         if on_flight is not None:
@@ -91,7 +108,9 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
     report = build_report(show, record, flight_cfg.speedup,
                           {"preflight": {"origin": pre.origin, "ok": pre.ok, "warnings": pre.warnings,
                                          "events": len(pre.events)},
-                           "params_set": dict(params or []), **(extra or {})})
+                           "params_set": dict(params or []), "mode": flight_cfg.mode,
+                           **({"onboard": flight.report_extra()} if isinstance(flight, OnboardFlight) else {}),
+                           **(extra or {})})
     if outputs.report_json is not None:
         write_report(report, outputs.report_json)
         write_png(show, record, report, png_path(outputs.report_json))
