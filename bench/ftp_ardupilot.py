@@ -31,7 +31,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gcs.ardupilot import defaults_file, parse_autopilot  # noqa: E402
-from gcs.ftp import DATA_BYTES, FtpClient, FtpConfig, Nak, Op, _Request  # noqa: E402
+from gcs.ftp import DATA_BYTES, FtpClient, FtpConfig, Nak, Op, _Request, upload_fleet  # noqa: E402
 from gcs.links import Fleet, LinkConfig  # noqa: E402
 
 HOME = "-35.363262,149.165237,584,0"
@@ -52,10 +52,13 @@ def start_ardupilot(binary: Path, port: int, wd: Path) -> subprocess.Popen:
         log.close()
 
 
-def start_ours(port: int) -> subprocess.Popen:
-    """``clipswarm sitl``, one vehicle, real time, sending to ``port``."""
-    cmd = [sys.executable, "-m", "clipswarm", "sitl", "--drones", "1", "--base-port", str(port), "--udp-client",
-           "--speedup", "1", "--workers", "1", "--quiet"]
+def start_ours(port: int, drones: int = 1, loss: float = 0.0) -> subprocess.Popen:
+    """``clipswarm sitl``, real time, vehicle i sending to ``port + i`` (``loss``: each datagram dropped
+    with this probability, both ways)."""
+    cmd = [sys.executable, "-m", "clipswarm", "sitl", "--drones", str(drones), "--base-port", str(port),
+           "--udp-client", "--speedup", "1", "--workers", "1", "--quiet"]
+    if loss > 0:
+        cmd += ["--fault", f"packet_loss:rate={loss:g},duration=1000000"]
     env = dict(os.environ, CLIPSWARM_PARENT_PID=str(os.getpid()))
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                             env=env, start_new_session=True)
@@ -177,12 +180,34 @@ def measure(port: int, data: bytes, windows: list[int], label: str, boot_timeout
     return out
 
 
+def fleet_upload(port: int, drones: int, loss: float, data: bytes) -> dict:
+    """One upload to ``drones`` of our SITL vehicles at once: wall time, the slowest vehicle, retries."""
+    proc = start_ours(port, drones, loss)
+    try:
+        with Fleet([("udpin", "127.0.0.1", port + i) for i in range(drones)], None,
+                   LinkConfig(ack_timeout_s=0.5)) as fleet:
+            if not fleet.wait(lambda: all(lk.state.heartbeat_wall_s > 0 for lk in fleet.links), 60.0):
+                raise SystemExit(f"our SITL ({drones} vehicles): not every heartbeat within 60 s")
+            fleet.wait(lambda: False, 2.0)
+            t = time.monotonic()
+            res = upload_fleet(fleet, "/collmot/show.skyb", data)
+            wall_s = time.monotonic() - t
+    finally:
+        stop(proc)
+    return {"drones": drones, "loss": loss, "wall_s": round(wall_s, 2), "all_ok": all(r.ok for r in res.values()),
+            "slowest_s": round(max(r.elapsed_s for r in res.values()), 2),
+            "retries_per_vehicle": round(sum(r.retries for r in res.values()) / drones, 1),
+            "resumes": sum(r.resumes for r in res.values())}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arducopter", required=True, help="path of an ArduPilot Copter SITL binary")
     ap.add_argument("--size", type=int, default=50_000, help="bytes uploaded (random, seed 1)")
     ap.add_argument("--port", type=int, default=25890, help="UDP port the ground station listens on")
     ap.add_argument("--json", type=Path, help="also write the figures here")
+    ap.add_argument("--fleet", type=int, nargs="*", default=[1, 10],
+                    help="then upload to this many of our SITL vehicles at once, without and with 10 %% loss")
     args = ap.parse_args(argv)
     binary = parse_autopilot(f"arducopter:{args.arducopter}")
     data = random.Random(1).randbytes(args.size)
@@ -211,6 +236,11 @@ def main(argv: list[str] | None = None) -> int:
         a, b = (results[n]["probes"][name] for n in names)
         mark = "  " if a == b else "!="
         print(f"{mark} {name}\n     {names[0]}: {a}\n     {names[1]}: {b}")
+    fleets = [fleet_upload(args.port + 10, n, loss, data) for n in args.fleet for loss in (0.0, 0.1)]
+    results["fleet uploads (our SITL)"] = {"rows": fleets}
+    print("\none upload to many of our SITL vehicles at once (window 4):")
+    for row in fleets:
+        print("  " + ", ".join(f"{k} {v}" for k, v in row.items()))
     if args.json:
         args.json.write_text(json.dumps(results, indent=1, default=str), encoding="utf-8")
     return 0
