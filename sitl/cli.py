@@ -73,6 +73,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="GPS position noise, 1 sigma metres (0 = a perfect estimate)")
     p.add_argument("--control-hz", type=float, default=s.control_hz, choices=(25.0, 50.0, 100.0),
                    help=f"flight-controller rate; JSBSim runs at {s.physics_hz:g} Hz (50 saves CPU for big fleets)")
+    p.add_argument("--gps-epoch", type=float, default=s.gps_epoch_unix_s, metavar="UNIX_S",
+                   help="the vehicles' GPS clock reads this UNIX time at simulated time 0 (GPS week and time of "
+                   "week follow, leap seconds applied); 0 = the wall clock at start, kept in step with it when "
+                   "--speedup is 1 (a drone-show start time is GPS time of week: docs/sitl.md)")
     p.add_argument("--duration", type=float, default=f.duration_s,
                    help="stop after this much simulated time, seconds; 0 = until Ctrl-C")
     p.add_argument("--quiet", action="store_true", help="print only errors")
@@ -99,6 +103,7 @@ def _check_flags(args: argparse.Namespace) -> None:
     _number("--telemetry-hz", args.telemetry_hz, 0.0, 50.0, "Hz (0 = only what a GCS asks for, as ArduPilot)")
     _number("--spacing", args.spacing, 0.5, 1000.0, "m")
     _number("--duration", args.duration, 0.0, 1e7, "s (0 = until stopped)")
+    _number("--gps-epoch", args.gps_epoch, 0.0, 4e9, "UNIX s (0 = the wall clock at start)")
     _number("--workers", args.workers, 0, 256)
     for flag, name in _PARAM_FLAGS.items():
         spec = PARAMS[name]
@@ -158,7 +163,8 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
                       speedup=args.speedup,
                       lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
                       duration_s=args.duration, origin=origin, vehicle=vcfg, signing_state_dir=state_dir,
-                      sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz))
+                      sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz,
+                                              gps_epoch_unix_s=args.gps_epoch))
     faults = [parse_fault_spec(s) for s in args.fault]
     make_specs(cfg, homes)  # validates counts, ports and homes now, before any process starts
     if args.rerun is not None and not args.rerun.parent.is_dir():

@@ -6,6 +6,7 @@ workers, and shuts everything down on SIGINT/SIGTERM. Each worker runs a ``World
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing as mp
 import os
@@ -114,13 +115,18 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
     steps_per_frame = max(1, int(round(cfg.sim.frame_s / dt)))
     report_every = max(1, int(round(1.0 / (cfg.report_hz * dt))))
     wall0 = time.monotonic()
+    # pace from the fleet's GPS epoch (the wall clock when it started): every worker's simulated time 0 is
+    # that instant, so at --speedup 1 the vehicles' GPS clocks read the wall clock whichever worker they are
+    # in (a worker that took a few seconds to start catches up); a chosen epoch far from now paces from here
+    lag = time.time() - cfg.sim.gps_epoch_unix_s
+    pace0 = wall0 - lag if 0.0 <= lag < 60.0 else wall0
     next_report_wall = wall0 + 1.0
     parent_pid = os.getppid()
     lockstep = barrier is not None
     while not stop_evt.is_set():
         world.step()
         if cfg.speedup > 0:
-            ahead = wall0 + world.time_s / cfg.speedup - time.monotonic()
+            ahead = pace0 + world.time_s / cfg.speedup - time.monotonic()
             if ahead > 0:
                 time.sleep(ahead)
         if world.steps % steps_per_frame == 0:
@@ -191,6 +197,10 @@ class Fleet:
 
     def start(self, timeout_s: float = 60.0) -> None:
         """Start the worker processes and wait until every vehicle is listening."""
+        if not self.cfg.sim.gps_epoch_unix_s:
+            # one GPS clock for the whole fleet (every worker's World reads it from here)
+            sim = dataclasses.replace(self.cfg.sim, gps_epoch_unix_s=time.time())
+            self.cfg = dataclasses.replace(self.cfg, sim=sim)
         n_workers = self.cfg.workers or (os.cpu_count() or 1)
         n_workers = max(1, min(n_workers, len(self.specs)))
         groups = [self.specs[i::n_workers] for i in range(n_workers)]

@@ -118,7 +118,7 @@ def _replace_field(cfg: VehicleConfig, path: str, value: object) -> VehicleConfi
     """A copy of ``cfg`` with the (possibly nested, 'show.start_auth') field replaced."""
     head, _, rest = path.partition(".")
     if not rest:
-        return dataclasses.replace(cfg, **{head: value})
+        return dataclasses.replace(cfg, **{head: value})  # type: ignore[arg-type]
     return dataclasses.replace(cfg, **{head: _replace_field(getattr(cfg, head), rest, value)})  # type: ignore[arg-type]
 
 #: read-only parameters that are not config fields
