@@ -156,3 +156,27 @@ def test_a_file_held_by_another_session_is_waited_for(free_ports) -> None:
         assert res.ok, res.error
         assert sim.call(lambda w: (w.vehicles[1].files.read("/stale1"), w.vehicles[1].files.read(SHOW_PATH))) \
             == (b"", b"mine")
+
+
+def test_a_file_closed_under_the_upload_is_reopened_and_finished(free_ports) -> None:
+    """Someone closes our session's file mid-upload (ArduPilot's one session: a TerminateSession with
+    our session id from anyone does it): the next writes are NAKed FileNotFound, the client reopens with
+    OpenFileWO and writes only what was not acknowledged."""
+    base = free_ports(1)
+    data = os.urandom(30_000)
+    with SitlThread(_homes(1), base, SPEEDUP) as sim, _fleet(base, 1) as fleet:
+        client = FtpClient(fleet, FAST)
+        closed = threading.Event()
+
+        def progress(sysid: int, done: int, total: int) -> None:
+            if done > total // 2 and not closed.is_set():
+                closed.set()
+                from sitl.ftp import Op, Packet
+                sess = client.channels[1].session
+                sim.call(lambda w: w.endpoints[1].handlers.ftp.handle(
+                    Packet(seq=5, session=sess, opcode=Op.TERMINATE_SESSION).encode(), 250, 190))
+
+        res = client.upload(1, SHOW_PATH, data, on_progress=progress)
+        assert closed.is_set() and res.ok and res.resumes == 1
+        assert sim.call(lambda w: w.vehicles[1].files.read(SHOW_PATH)) == data
+        assert res.round_trips < len(data) // 239 + 20  # not started again
