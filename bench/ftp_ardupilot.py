@@ -116,6 +116,26 @@ def probe(client: FtpClient, op: int, data: bytes = b"", offset: int = 0, size: 
     return f"NAK {name}" + (f" errno {r.data[1]}" if r.nak == Nak.FAIL_ERRNO and len(r.data) > 1 else "")
 
 
+def repeat_probe(client: FtpClient) -> str:
+    """A WriteFile sent twice with the same seq (its ACK "lost"), the second time with other bytes: what
+    came back and what the file holds (ArduPilot answers the repeat from its last reply, undone)."""
+    ch = client.channels[1]
+    client.mkdir(1, "/collmot", exist_ok=True)
+
+    def gen():
+        yield [_Request(Op.CREATE_FILE, b"/collmot/rep")]
+        first = yield [_Request(Op.WRITE_FILE, b"first", 0)]
+        ch.seq = (ch.seq - 1) & 0xFFFF  # the next request reuses the last seq
+        again = yield [_Request(Op.WRITE_FILE, b"XXXXXXXX", 0)]
+        yield [_Request(Op.TERMINATE_SESSION)]
+        return first.reply, again.reply
+
+    first, again = client.run({1: gen()})[1]
+    held = client.read(1, "/collmot/rep")
+    client.remove(1, "/collmot/rep")
+    return f"replies equal: {first == again}, file holds {held!r}"
+
+
 PROBES: list[tuple[str, int, bytes, int, int | None]] = [
     ("ListDirectory /", Op.LIST_DIRECTORY, b"/", 0, None),
     ("ListDirectory /collmot", Op.LIST_DIRECTORY, b"/collmot", 0, None),
@@ -174,6 +194,7 @@ def measure(port: int, data: bytes, windows: list[int], label: str, boot_timeout
             client.close()
             print(f"{label} window {window}: {out['uploads'][window]}", file=sys.stderr, flush=True)
         client = FtpClient(fleet, FtpConfig(retries=3))
+        out["probes"]["WriteFile repeated with the same seq"] = repeat_probe(client)
         for name, op, payload, offset, size in PROBES:
             out["probes"][name] = probe(client, op, payload, offset, size)
         client.close()
@@ -232,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
                     "read_back_equal"):
             print(f"{f'window {w}: {key}':44s}" + "".join(f"{results[n]['uploads'][w][key]!s:>26s}" for n in names))
     print("\nthe same raw request to both:")
-    for name, *_ in PROBES:
+    for name in ["WriteFile repeated with the same seq"] + [p[0] for p in PROBES]:
         a, b = (results[n]["probes"][name] for n in names)
         mark = "  " if a == b else "!="
         print(f"{mark} {name}\n     {names[0]}: {a}\n     {names[1]}: {b}")
