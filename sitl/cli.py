@@ -65,6 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--telemetry-hz", type=float, default=v.telemetry_hz,
                    help="boot rate of every stream group (SR0_POSITION, SR0_EXT_STAT, SR0_EXTRA1/2), Hz; "
                    "0 (as stock ArduPilot): nothing but HEARTBEAT until a GCS asks (SET_MESSAGE_INTERVAL)")
+    p.add_argument("--skybrush-streams", action="store_true",
+                   help="boot with the streams Skybrush's firmware sends unasked: DATA16 show status and "
+                   "GLOBAL_POSITION_INT at 2 Hz, SYS_STATUS and GPS_RAW_INT at 1 Hz (the drone-show mode 127 "
+                   "is there either way)")
     p.add_argument("--wind", type=float, default=v.wind_speed_m_s, help="steady wind speed, m/s")
     p.add_argument("--wind-dir", type=float, default=v.wind_dir_deg, help="direction the wind blows from, degrees")
     p.add_argument("--turbulence", type=int, default=v.turbulence_severity,
@@ -153,7 +157,7 @@ def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | Non
     vcfg = dataclasses.replace(VehicleConfig(), telemetry_hz=hz, extra1_hz=hz, ext_stat_hz=min(hz, 1.0),
                                extra2_hz=min(hz, 1.0), wind_speed_m_s=args.wind,
                                wind_dir_deg=args.wind_dir, turbulence_severity=args.turbulence,
-                               gps_noise_m=args.gps_noise)
+                               gps_noise_m=args.gps_noise, skybrush_streams=args.skybrush_streams)
     key = read_signing_key(args.signing_key) if args.signing_key else None
     state_dir = None
     if key is not None:

@@ -180,6 +180,10 @@ class VehicleConfig:
     extra1_hz: float = 0.0
     #: SR0_EXTRA2: VFR_HUD rate, Hz
     extra2_hz: float = 0.0
+    #: boot with the streams Skybrush's firmware starts unasked (its initialise_custom_message_intervals: the
+    #: DATA16 show status and GLOBAL_POSITION_INT at 2 Hz, SYS_STATUS and GPS_RAW_INT at 1 Hz); off: stock
+    #: ArduPilot's nothing-unasked (a GCS then asks for DATA16 by SET_MESSAGE_INTERVAL, which the fork takes too)
+    skybrush_streams: bool = False
     airframe: AirframeConfig = field(default_factory=AirframeConfig)
     gains: ControllerGains = field(default_factory=ControllerGains)
     #: Skybrush's drone-show parameters (SHOW_*)

@@ -186,6 +186,10 @@ class Endpoint:
             hz = float(getattr(vehicle.cfg, param_field))
             for msg_id in group:
                 self.intervals[msg_id] = 1.0 / min(hz, 50.0) if hz > 0 else 0.0
+        if vehicle.cfg.skybrush_streams:  # Skybrush's fork starts these at boot
+            for msg_id, interval_s in ((mavlink.MAVLINK_MSG_ID_DATA16, 0.5), (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 0.5),
+                                       (mavlink.MAVLINK_MSG_ID_SYS_STATUS, 1.0), (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 1.0)):
+                self.intervals[msg_id] = interval_s
         self.default_intervals = dict(self.intervals)
         # stagger vehicles' 1 Hz messages so a fleet does not burst all at once
         phase = (vehicle.sysid * 0.037) % 1.0

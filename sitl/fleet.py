@@ -6,7 +6,6 @@ workers, and shuts everything down on SIGINT/SIGTERM. Each worker runs a ``World
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import multiprocessing as mp
 import os
@@ -97,7 +96,10 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
         world.inject(f)
     conn.send(("ready", wid, [s.sysid for s in specs]))
     try:
-        _worker_loop(wid, conn, world, cfg, barrier, stop_evt, record)
+        epoch = _wait_for_go(conn, stop_evt)
+        if epoch is not None:
+            world.set_gps_epoch(epoch)
+            _worker_loop(wid, conn, world, cfg, barrier, stop_evt, record)
     except (BrokenPipeError, EOFError, ConnectionResetError):
         pass  # the fleet runner is gone; close the sockets and go
     finally:
@@ -115,11 +117,11 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
     steps_per_frame = max(1, int(round(cfg.sim.frame_s / dt)))
     report_every = max(1, int(round(1.0 / (cfg.report_hz * dt))))
     wall0 = time.monotonic()
-    # pace from the fleet's GPS epoch (the wall clock when it started): every worker's simulated time 0 is
-    # that instant, so at --speedup 1 the vehicles' GPS clocks read the wall clock whichever worker they are
-    # in (a worker that took a few seconds to start catches up); a chosen epoch far from now paces from here
-    lag = time.time() - cfg.sim.gps_epoch_unix_s
-    pace0 = wall0 - lag if 0.0 <= lag < 60.0 else wall0
+    # pace from the fleet's GPS epoch (the wall clock when every worker was ready, unless one was chosen):
+    # every worker's simulated time 0 is that instant, so at --speedup 1 the vehicles' GPS clocks read the
+    # wall clock whichever worker they are in
+    lag = time.time() - world.gps_epoch_unix_s
+    pace0 = wall0 - lag if not cfg.sim.gps_epoch_unix_s and 0.0 <= lag < 60.0 else wall0
     next_report_wall = wall0 + 1.0
     parent_pid = os.getppid()
     lockstep = barrier is not None
@@ -160,6 +162,16 @@ def _worker_loop(wid: int, conn: Connection, world: Any, cfg: FleetConfig, barri
     conn.send(("done", wid, world.time_s, time.monotonic() - wall0, dict(world.failed), world.snapshot()))
 
 
+def _wait_for_go(conn: Connection, stop_evt: Any) -> float | None:
+    """Block until the parent says go, with the fleet's GPS epoch (None: stopping instead)."""
+    while not stop_evt.is_set():
+        if conn.poll(0.1):
+            msg = conn.recv()
+            if msg[0] == "go":
+                return float(msg[1])
+    return None
+
+
 # ---------------------------------------------------------------------- parent
 @dataclass
 class WorkerInfo:
@@ -197,10 +209,6 @@ class Fleet:
 
     def start(self, timeout_s: float = 60.0) -> None:
         """Start the worker processes and wait until every vehicle is listening."""
-        if not self.cfg.sim.gps_epoch_unix_s:
-            # one GPS clock for the whole fleet (every worker's World reads it from here)
-            sim = dataclasses.replace(self.cfg.sim, gps_epoch_unix_s=time.time())
-            self.cfg = dataclasses.replace(self.cfg, sim=sim)
         n_workers = self.cfg.workers or (os.cpu_count() or 1)
         n_workers = max(1, min(n_workers, len(self.specs)))
         groups = [self.specs[i::n_workers] for i in range(n_workers)]
@@ -228,6 +236,10 @@ class Fleet:
             if msg[0] != "ready":
                 self.shutdown()
                 raise ConfigError(f"worker {w.wid} failed to start: {msg[2]}")
+        #: the vehicles' GPS clock reads this UNIX time at simulated time 0 (one clock for every worker)
+        self.gps_epoch_unix_s = self.cfg.sim.gps_epoch_unix_s or time.time()
+        for w in self.workers:
+            w.conn.send(("go", self.gps_epoch_unix_s))
 
     def inject(self, fault: Fault) -> None:
         """Send a fault to the workers that own the vehicles it targets."""

@@ -836,13 +836,15 @@ class DroneShow:
 
     def _bubble_fence(self, dt: float) -> None:
         p = self.p
-        if not int(p.bfence_en) or self.last_setpoint_ned is None or self.bubble_acted:
+        if not int(p.bfence_en) or self.last_setpoint_ned is None:
             return
         sp, pos = self.last_setpoint_ned, self.v.est_pos_ned_m()
         dxy, dz = float(p.bfence_dxy_m), float(p.bfence_dz_m)
         out = (dxy > 0 and math.hypot(pos[0] - sp[0], pos[1] - sp[1]) > dxy) or (dz > 0 and abs(pos[2] - sp[2]) > dz)
         self.bubble_breach_s = self.bubble_breach_s + dt if out else 0.0
-        if self.bubble_breach_s <= float(p.bfence_to_s):
+        if not out:
+            self.bubble_acted = False  # back inside: a new breach acts again
+        if self.bubble_acted or self.bubble_breach_s <= float(p.bfence_to_s):
             return
         self.bubble_acted = True
         act = int(p.bfence_act)

@@ -114,6 +114,12 @@ class World:
             self.close()
             raise
 
+    def set_gps_epoch(self, unix_s: float) -> None:
+        """Set every vehicle's GPS clock: it reads ``unix_s`` at simulated time 0 (the fleet's one clock)."""
+        self.gps_epoch_unix_s = unix_s
+        for v in self.vehicles.values():
+            v.gps_epoch_unix_s = unix_s
+
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
         """Handle waiting datagrams, then advance every live vehicle by one physics step."""

@@ -355,3 +355,43 @@ def test_parameters_are_the_fallback_for_origin_start_and_authorisation(rig: Rig
     param_set(g, "SHOW_START_AUTH", 7)  # refused: 0..3
     rig.fly(0.2)
     assert v.cfg.show.start_auth == 1
+
+
+def test_fleet_gps_clock_is_the_wall_clock_and_skybrush_streams(tmp_path: Path):
+    """``clipswarm sitl --skybrush-streams``: the DATA16 status comes unasked at 2 Hz, as from the fork, and
+    vehicles in two worker processes share one GPS clock that reads the wall clock at --speedup 1."""
+    import signal
+    import time
+
+    from tests.sitl.conftest import free_port
+    from tests.sitl.test_sitl_fleet import Run
+
+    base = free_port(2)
+    run = Run(tmp_path, "--drones", "2", "--workers", "2", "--base-port", str(base), "--skybrush-streams")
+    gcss = [Gcs(base + i) for i in range(2)]
+    try:
+        run.wait_for(r"2 vehicles on udp")
+        for i, g in enumerate(gcss):
+            g.hello()
+        end = time.monotonic() + 2.5
+        while time.monotonic() < end:
+            for g in gcss:
+                g.log.extend(g.drain())
+            time.sleep(0.02)
+        offsets = []
+        for i, g in enumerate(gcss):
+            status = [m for m in g.of_type("DATA16") if m.type == 0x5B]
+            assert 3 <= len(status) <= 7 and decode_status(status[-1])["stage"] == 0  # 2 Hz for 2.5 s
+            assert g.of_type("GLOBAL_POSITION_INT") and not g.of_type("LOCAL_POSITION_NED")
+            g.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, target=i + 1)
+            sent = time.time()
+            while not g.of_type("SYSTEM_TIME") and time.time() < sent + 2.0:
+                g.log.extend(g.drain())
+                time.sleep(0.005)
+            offsets.append(g.last("SYSTEM_TIME").time_unix_usec / 1e6 - sent)
+        assert all(abs(o) < 0.3 for o in offsets), offsets  # the GPS clock is the wall clock
+        assert abs(offsets[0] - offsets[1]) < 0.1, offsets  # one clock for both workers
+    finally:
+        for g in gcss:
+            g.close()
+        assert run.stop(signal.SIGINT) == 0
