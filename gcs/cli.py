@@ -12,6 +12,7 @@ from pathlib import Path
 
 def _common(p: argparse.ArgumentParser) -> None:
     from gcs.flightdata import FlightConfig, OnboardConfig
+    from gcs.ftp import FtpConfig
     from gcs.links import LinkConfig
     from gcs.options import add_options
     from gcs.orca import OrcaConfig
@@ -32,11 +33,13 @@ def _common(p: argparse.ArgumentParser) -> None:
     add_options(p, LinkConfig)
     add_options(p, OrcaConfig, prefix="orca")
     add_options(p, OnboardConfig, prefix="onboard")
+    add_options(p, FtpConfig, prefix="ftp")
 
 
 def _configs(args: argparse.Namespace, speedup: float, clock: str):
     from gcs.errors import ConfigError
     from gcs.flightdata import FlightConfig, OnboardConfig
+    from gcs.ftp import FtpConfig
     from gcs.links import LinkConfig
     from gcs.options import build
     from gcs.orca import OrcaConfig
@@ -45,7 +48,7 @@ def _configs(args: argparse.Namespace, speedup: float, clock: str):
 
     try:
         orca = build(OrcaConfig, args, prefix="orca")
-        onboard = build(OnboardConfig, args, prefix="onboard")
+        onboard = build(OnboardConfig, args, prefix="onboard", ftp=build(FtpConfig, args, prefix="ftp"))
         flight = build(FlightConfig, args, orca=orca, onboard=onboard, speedup=speedup, clock=clock)
         return flight, build(PreflightConfig, args), build(LinkConfig, args)
     except SettingError as exc:

@@ -8,6 +8,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from gcs.ftp import FtpConfig
 from gcs.orca import OrcaConfig
 from shows.errors import SettingError
 from shows.flags import bounded, one_of, validate
@@ -56,8 +57,7 @@ class OnboardConfig:
     ground (the firmware gives up 5 s late) and reported."""
     load_timeout_s: float = bounded(10.0, gt=0, le=600, unit="s")
     """Wait this long (wall seconds) for every vehicle's status to say the show is loaded, with its origin."""
-    upload_timeout_s: float = bounded(120.0, gt=0, le=3600, unit="s")
-    """The whole fleet's upload may take this long (wall seconds)."""
+    ftp: FtpConfig = field(default_factory=FtpConfig)
 
     def __post_init__(self) -> None:
         validate(self)

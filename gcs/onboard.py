@@ -33,6 +33,7 @@ from gcs.errors import FlightAborted
 from gcs.flight import Flight
 from gcs.flightdata import Event, FlightConfig, OnboardConfig, Role
 from gcs.frames import EARTH_RADIUS_M, FrameMap, show_xy_to_ne
+from gcs.ftp import FtpConfig, UploadResult, upload_fleet
 from gcs.links import Fleet, VehicleState
 from gcs.roles import DISARM, Roles
 from shows.model import Show
@@ -76,7 +77,6 @@ class OnboardRoles(Roles):
     end of the show (the firmware does both), its DRONE_SHOW mode and show stage watched for its own
     failsafes, late vehicles held on the ground, the abort flown in GUIDED."""
 
-    LOST_TEXT = "no telemetry: it flies its show onboard (as the firmware does), unheard; avoided as an obstacle"
 
     def __init__(self, cfg: FlightConfig, onboard: OnboardConfig, tl, states: Sequence[VehicleState], commander,
                  event: Callable[[int, str, str], None], status: Callable[[int], sp.ShowStatus | None],
@@ -87,6 +87,12 @@ class OnboardRoles(Roles):
         self.missed = np.zeros(len(states), bool)
         #: vehicles whose link was lost while they flew their show (they went on unheard)
         self.unheard = np.zeros(len(states), bool)
+
+    def lost_text(self, i: int) -> str:
+        """A vehicle in the air flies on; one on the ground takes off at its time if it has it."""
+        if Role(self.role[i]) == Role.GROUND:
+            return "no telemetry before its takeoff: it takes off at its start time if it has it (watched for)"
+        return "no telemetry: it flies its show onboard (as the firmware does), unheard; avoided as an obstacle"
 
     def links(self, alive: np.ndarray) -> None:
         """Stream mode's link watch; a vehicle lost in its show is noted (it flies on, unheard)."""
@@ -135,6 +141,17 @@ class OnboardRoles(Roles):
         self.event(st.sysid, "vehicle_failsafe", why + (f": {said}" if said else ""))
         return True
 
+    def _climb(self, i: int, t: float, z: float) -> None:
+        """The vehicle flies its show once its stage says PERFORMING (its own takeoff ends at
+        SHOW_TAKEOFF_ALT); without a status, stream mode's altitude rule. The takeoff timeout as there."""
+        s = self.status(i)
+        if s is None:
+            super()._climb(i, t, z)
+        elif s.stage == sp.Stage.PERFORMING:
+            self.role[i] = Role.SHOW
+        elif t - self.tl.liftoff_s[i] > self.cfg.takeoff_timeout_s:
+            self.land(i, Role.FAILSAFE, "takeoff_timeout", f"still climbing at {z:.1f} m (show stage {s.stage.name}): LAND")
+
     def end_of_show(self, i: int) -> None:
         """The firmware lands by itself at the end of its trajectory: only the role changes."""
         self.role[i] = Role.LAND
@@ -152,11 +169,11 @@ class OnboardRoles(Roles):
 
 class OnboardFlight(Flight):
     """Flies ``show`` onboard: ``payloads[i]`` is vehicle i's ``.skyb``; ``upload(fleet, payloads)``
-    puts them on the vehicles (:func:`ftp_upload` by default) and returns the failures by sysid."""
+    puts them on the vehicles (:func:`ftp_upload` by default) and returns each one's result by sysid."""
 
     def __init__(self, fleet: Fleet, show: Show, frame: FrameMap, config: FlightConfig | None = None,
                  payloads: Sequence[bytes] = (),
-                 upload: Callable[[Fleet, Sequence[bytes]], dict[int, str]] | None = None,
+                 upload: Callable[[Fleet, Sequence[bytes]], dict[int, UploadResult]] | None = None,
                  on_progress: Callable[[dict], None] | None = None,
                  on_event: Callable[[Event], None] | None = None,
                  monotonic: Callable[[], float] = time.monotonic) -> None:
@@ -164,7 +181,7 @@ class OnboardFlight(Flight):
         self._status_cache: dict[int, tuple[float, sp.ShowStatus]] = {}
         super().__init__(fleet, show, frame, config, on_progress, on_event, monotonic)
         self.payloads = list(payloads)
-        self.upload = upload or ftp_upload
+        self.upload = upload or (lambda fleet, data: ftp_upload(fleet, data, self.onb.ftp))
         self.auth = _AUTH[self.onb.auth]
         self.start_unix_s: float | None = None
         self.confirmed = np.zeros(self.n, bool)
@@ -228,9 +245,15 @@ class OnboardFlight(Flight):
         if len(self.payloads) != self.n:
             raise FlightAborted(f"onboard: {len(self.payloads)} show file(s) for {self.n} vehicles")
         t0 = time.monotonic()
-        failed = self.upload(self.fleet, self.payloads)
+        results = self.upload(self.fleet, self.payloads)
+        failed = {s: str(r.error) for s, r in results.items() if not r.ok}
         self.onboard_report["upload_s"] = round(time.monotonic() - t0, 3)
         self.onboard_report["upload_bytes"] = int(sum(len(p) for p in self.payloads))
+        self.onboard_report["upload_retries"] = int(sum(r.retries for r in results.values()))
+        self.onboard_report["upload_resumes"] = int(sum(r.resumes for r in results.values()))
+        for r in results.values():
+            if r.ok and (r.retries or r.resumes):
+                self.event(r.sysid, "retry", f"upload: {r.retries} request(s) sent again, {r.resumes} session(s) resumed")
         if failed:
             for sysid, why in sorted(failed.items()):
                 self.event(sysid, "upload_failed", why)
@@ -294,7 +317,8 @@ class OnboardFlight(Flight):
             st = link.state
             if st.system_time_unix_s is not None and st.system_time_boot_s is not None:
                 self.boot0_s[i] = st.system_time_boot_s + (self.start_unix_s - st.system_time_unix_s)
-            self._send_start(i, self.auth)
+        # sent by the first tick (and again until confirmed): a fault injected at the show clock's first
+        # reading comes before it, as a link lost while the operator starts the show would
         self.onboard_report["start"] = {"gps_week": week, "gps_tow_s": round(tow, 3), "unix_s": self.start_unix_s,
                                         "countdown_s": round(-t0, 3), "auth": self.auth.name}
         self.event(0, "start_time", f"show start at GPS week {week} TOW {tow:.0f} s ({-t0:.1f} s from now), "
@@ -364,7 +388,9 @@ class OnboardFlight(Flight):
                 if self.led_source == "none":
                     self.led_source = "show status RGB565"
                     rec.led_colour_tol = 8  # RGB565 keeps 5-6 bits a channel
-                rec.led_sent.append((t, i, *s.rgb))
+                # the show time it arrived at (the tick may be up to one period later)
+                arrived = t - max(0.0, self._mono() - st.show_status_wall_s) * self.cfg.speedup
+                rec.led_sent.append((round(arrived, 4), i, *s.rgb))
 
     def report_extra(self) -> dict:
         """What the report adds in onboard mode: upload, origin, start, who missed it, who flew unheard."""
@@ -375,10 +401,8 @@ class OnboardFlight(Flight):
                 "led_source": self.led_source}
 
 
-def ftp_upload(fleet: Fleet, payloads: Sequence[bytes]) -> dict[int, str]:
-    """Upload ``payloads[i]`` to vehicle i's :data:`gcs.showproto.SHOW_PATH` with :mod:`gcs.ftp`; the
-    failures by sysid (empty: all done, CRC verified)."""
-    from gcs import ftp
-
-    return ftp.upload_fleet(fleet, {link.sysid: bytes(p) for link, p in zip(fleet.links, payloads, strict=True)},
-                            sp.SHOW_PATH)
+def ftp_upload(fleet: Fleet, payloads: Sequence[bytes], config: FtpConfig | None = None) -> dict[int, UploadResult]:
+    """Upload ``payloads[i]`` to vehicle i's :data:`gcs.showproto.SHOW_PATH` by MAVLink FTP (every vehicle
+    at once, CRC-checked, resumed after a lost session: :func:`gcs.ftp.upload_fleet`); sysid -> result."""
+    return upload_fleet(fleet, sp.SHOW_PATH, {link.sysid: bytes(p) for link, p in zip(fleet.links, payloads, strict=True)},
+                        config=config)

@@ -45,8 +45,6 @@ class Roles:
     ``tl`` is the show's timeline, ``event(sysid, kind, text)`` records what happened; arrays are (N,).
     """
 
-    #: what a lost link means for the vehicle (the ``link_lost`` event's text)
-    LOST_TEXT = "no telemetry: avoided as an obstacle at its last position"
 
     def __init__(self, cfg: FlightConfig, tl: Timeline, states: Sequence[VehicleState], commander: Commander,
                  event: Callable[[int, str, str], None], monotonic: Callable[[], float] = time.monotonic) -> None:
@@ -88,7 +86,7 @@ class Roles:
             r = Role(self.role[i])
             if (r in FLYING or r == Role.GROUND) and not alive[i] and not self.lost[i]:
                 self.lost[i] = True
-                self.event(st.sysid, "link_lost", self.LOST_TEXT)
+                self.event(st.sysid, "link_lost", self.lost_text(i))
             elif alive[i] and self.lost[i]:
                 self.lost[i] = False
                 self.event(st.sysid, "link_regained", f"heard again (mode {st.mode_name})")
@@ -99,6 +97,10 @@ class Roles:
                 self.event(st.sysid, "crashed", text or "vehicle reports an emergency")
                 if r in (Role.SHOW, Role.ABORT, Role.TAKEOFF):
                     self.role[i] = Role.FAILSAFE  # no more setpoints; the others avoid it
+
+    def lost_text(self, i: int) -> str:
+        """What a lost link means for vehicle ``i`` (the ``link_lost`` event's text)."""
+        return "no telemetry: avoided as an obstacle at its last position"
 
     # ------------------------------------------------------------------ one step
     def step(self, t: float, pos: np.ndarray, plan: np.ndarray) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from gcs import showproto as sp
+from gcs.autopilot import show_needs
 from gcs.flightdata import FlightConfig, OnboardConfig, Role
 from gcs.frames import FrameMap, latlon_to_ne_m, ne_to_show_xy
 from gcs.links import COPTER_MODES, LandedState, VehicleState
@@ -120,6 +121,12 @@ def test_vehicle_time_follows_its_boot_clock() -> None:
     assert vehicle_unix_s(st, 4.0, 7.0) == pytest.approx(1003.0)
     assert vehicle_unix_s(st, 4.0, 7.01) == pytest.approx(1003.04)  # extrapolated, at most 0.2 s
     assert vehicle_unix_s(VehicleState(2), 1.0, 0.0) is None
+
+
+def test_onboard_needs_the_gcs_failsafe_off_and_no_led_override() -> None:
+    needs = {n.name: n for n in show_needs(line_show(2), onboard=True)}
+    assert needs["FS_GCS_ENABLE"].value == 0 and "NTF_LED_OVERRIDE" not in needs
+    assert {n.name: n.value for n in show_needs(line_show(2))}["FS_GCS_ENABLE"] == 5
 
 
 # ---------------------------------------------------------------------------------------------- roles
