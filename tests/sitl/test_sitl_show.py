@@ -371,7 +371,7 @@ def test_fleet_gps_clock_is_the_wall_clock_and_skybrush_streams(tmp_path: Path):
     gcss = [Gcs(base + i) for i in range(2)]
     try:
         run.wait_for(r"2 vehicles on udp")
-        for i, g in enumerate(gcss):
+        for g in gcss:
             g.hello()
         end = time.monotonic() + 2.5
         while time.monotonic() < end:
@@ -395,3 +395,17 @@ def test_fleet_gps_clock_is_the_wall_clock_and_skybrush_streams(tmp_path: Path):
         for g in gcss:
             g.close()
         assert run.stop(signal.SIGINT) == 0
+
+
+def test_lights_only_authorisation_plays_the_lights_on_the_ground(rig: Rig):
+    data, steps = _gentle_file()
+    rig.upload_and_configure(data, (0.0, 0.0), 0.0)
+    v = rig.v
+    start_unix = rig.start_in(5, auth=3)
+    rig.fly(start_unix + 8.5 - rig.unix_s())
+    assert v.mode == 127 and v.show.stage.name == "TESTING_LIGHTS" and not v.armed and not v.is_flying()
+    # the program's blue (from 8 s), halved by SHOW_PRE_LIGHTS 2 on the ground
+    assert v.led_rgb == (0, 0, 127) and rig.statuses()[-1]["scope"] == 3
+    start_packet(rig.gcs, None, 0, keep_time=True)  # revoked: initialised again, and the start is long past
+    rig.fly(0.5)
+    assert v.show.stage.name == "LANDED" and not v.armed
