@@ -268,3 +268,162 @@ def alpha_shape(points: np.ndarray, alpha: float):  # -> shapely geometry
     if not polys:
         return Polygon()
     return polys[0] if len(polys) == 1 else MultiPolygon(polys)
+
+
+# --- whole populations at once --------------------------------------------------------------------
+
+#: Below this |cross product| (unit square²) a hull candidate counts as collinear with a hull edge,
+#: or two points as coincident: the batched convex hull leaves that formation to the exact path.
+_HULL_EPS = 1e-10
+
+
+def _convex_hull_rings(points: np.ndarray) -> list[np.ndarray | None]:
+    """The α = 0 contours (convex hulls, CCW) of formations (B, M, 2) by gift wrapping all at once:
+    an entry is ``None`` where the formation is degenerate (coincident points, three nearly collinear
+    on the hull, which Qhull might triangulate otherwise), left to :func:`contour_ring`. The vertices
+    are the points themselves, so a ring equals Qhull's up to its first vertex."""
+    b, m, _ = points.shape
+    x, y = points[..., 0], points[..., 1]
+    # two points closer than 1e-3 (Qhull may drop a sliver between them): the exact path
+    sq = (x[:, :, None] - x[:, None, :]) ** 2 + (y[:, :, None] - y[:, None, :]) ** 2
+    sq[:, np.arange(m), np.arange(m)] = np.inf
+    ok = sq.min(axis=(1, 2)) >= 1e-6 if b else np.zeros(0, dtype=bool)
+    rows = np.arange(b)
+    start = np.lexsort((y, x), axis=1)[:, 0] if b else np.zeros(0, dtype=np.int64)  # leftmost, then lowest
+    hull = [start]
+    cur = start.copy()
+    dx, dy = np.zeros(b), np.full(b, -1.0)  # the leftmost point's hull edge turns left from straight down
+    done = ~ok
+    for _ in range(m):
+        vx, vy = x - x[rows, cur][:, None], y - y[rows, cur][:, None]
+        # the next vertex: the least left turn from the last edge (the pick is checked exactly below)
+        turn = np.mod(np.arctan2(dx[:, None] * vy - dy[:, None] * vx, dx[:, None] * vx + dy[:, None] * vy), 2 * np.pi)
+        turn[rows, cur] = np.inf
+        cand = np.argmin(turn, axis=1)
+        qx, qy = vx[rows, cand][:, None], vy[rows, cand][:, None]
+        cross = qx * vy - qy * vx  # every other point strictly left of the edge cur -> cand
+        cross[rows, cur] = np.inf
+        cross[rows, cand] = np.inf
+        ok &= ~((cross <= _HULL_EPS) & ~done[:, None]).any(axis=1)
+        closed = cand == start
+        done = done | closed
+        if done.all():
+            break
+        hull.append(np.where(done, -1, cand))
+        dx, dy = qx[:, 0], qy[:, 0]
+        cur = np.where(done, cur, cand)
+    else:
+        ok &= done
+    idx = np.stack(hull, axis=1)
+    out: list[np.ndarray | None] = []
+    for i in range(b):
+        if not ok[i]:
+            out.append(None)
+            continue
+        loop = idx[i][idx[i] >= 0]
+        out.append(points[i][loop])
+    return out
+
+
+def simple_rings(points: np.ndarray) -> np.ndarray:
+    """:func:`is_simple_ring` for rings (B, K, 2) of one length at once: (B,) bool (the area test on
+    a band near its threshold is left to the exact function)."""
+    b, k, _ = points.shape
+    if k < 3:
+        return np.zeros(b, dtype=bool)
+    a, c = points, np.roll(points, -1, axis=1)
+    x, y = a[..., 0], a[..., 1]
+    area = 0.5 * (np.einsum("bi,bi->b", x[:, :-1], y[:, 1:]) - np.einsum("bi,bi->b", y[:, :-1], x[:, 1:])
+                  + x[:, -1] * y[:, 0] - y[:, -1] * x[:, 0])
+
+    i, j = np.triu_indices(k, 2)
+    far = (j - i) != k - 1  # first and last edge share a vertex
+    i, j = i[far], j[far]
+    ax, ay, cx, cy = (np.ascontiguousarray(v) for v in (a[..., 0], a[..., 1], c[..., 0], c[..., 1]))
+    dx, dy = cx - ax, cy - ay
+
+    def straddles(e: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Whether the end points of edges ``f`` lie on both sides of (or on) edges ``e`` (B, pairs)."""
+        ex, ey, px, py = dx[:, e], dy[:, e], ax[:, e], ay[:, e]
+        o1 = ex * (ay[:, f] - py) - ey * (ax[:, f] - px)
+        o2 = ex * (cy[:, f] - py) - ey * (cx[:, f] - px)
+        return o1 * o2 <= 0
+
+    # is_simple_ring's o1 * o2 <= 0 and its transpose, for the pairs it reads
+    crossing = (straddles(i, j) & straddles(j, i)).any(axis=1)
+    simple = ~crossing & (np.abs(area) >= 1e-9)
+    for n in np.flatnonzero(np.abs(np.abs(area) - 1e-9) < 1e-12):  # exact test where the band is in doubt
+        simple[n] = is_simple_ring(points[n])
+    return simple
+
+
+def ordered_rings(points: np.ndarray) -> list[np.ndarray | None]:
+    """:func:`ordered_ring` of formations (B, M, 2) at once (the same arrays)."""
+    points = np.asarray(points, dtype=np.float64)
+    simple = simple_rings(points)
+    out: list[np.ndarray | None] = []
+    for p, s in zip(points, simple, strict=True):
+        out.append(None if not s else (p if signed_area(p) > 0 else p[::-1]))
+    return out
+
+
+def contour_rings(points: np.ndarray, alphas: np.ndarray) -> list[np.ndarray | None]:
+    """:func:`contour_ring` of a population (points (B, M, 2), alphas (B,)) at once: the same rings,
+    each with the same vertices in the same (CCW) order, though a ring may start at another vertex.
+    Ordered formations are checked all together, convex hulls (α = 0) wrapped all together; the rest
+    (and any degenerate hull) take the exact per-formation path."""
+    points = np.asarray(points, dtype=np.float64)
+    alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
+    out: list[np.ndarray | None] = [None] * len(points)
+    ordered = np.flatnonzero(alphas < 0)
+    for i, ring in zip(ordered, ordered_rings(points[ordered]), strict=True):
+        out[i] = ring
+    hull = np.flatnonzero(alphas == 0)
+    rest = [int(i) for i in np.flatnonzero(alphas > 0)]
+    for i, ring in zip(hull, _convex_hull_rings(points[hull]), strict=True):
+        if ring is None:
+            rest.append(int(i))
+        else:
+            out[i] = ring
+    for n in rest:
+        out[n] = contour_ring(points[n], float(alphas[n]))
+    return out
+
+
+class ContourMemo:
+    """Contours and α_f of the formations a search has already met, so that what survives from one
+    iteration to the next (the kept best, the formation at its own α_f) is not worked out again.
+    Keys are the exact points and α; values are what :func:`contour_rings` and :func:`alpha_limit`
+    return (a ring may start at another vertex than :func:`contour_ring`'s)."""
+
+    def __init__(self) -> None:
+        self._rings: dict[bytes, np.ndarray | None] = {}
+        self._alpha_f: dict[bytes, float] = {}
+
+    @staticmethod
+    def key(points: np.ndarray, alpha: float) -> bytes:
+        """The memo key of one formation (M, 2) at ``alpha``."""
+        return np.ascontiguousarray(points, dtype=np.float64).tobytes() + np.float64(alpha).tobytes()
+
+    def rings(self, points: np.ndarray, alphas: np.ndarray) -> list[np.ndarray | None]:
+        """:func:`contour_rings` of a population (B, M, 2), (B,), from the memo where known."""
+        points = np.asarray(points, dtype=np.float64)
+        alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
+        keys = [self.key(p, a) for p, a in zip(points, alphas, strict=True)]
+        missing = [i for i, k in enumerate(keys) if k not in self._rings]
+        if missing:
+            fresh = contour_rings(points[missing], alphas[missing])
+            for i, ring in zip(missing, fresh, strict=True):
+                self._rings[keys[i]] = ring
+        return [self._rings[k] for k in keys]
+
+    def ring(self, points: np.ndarray, alpha: float) -> np.ndarray | None:
+        """The contour of one formation (see :meth:`rings`)."""
+        return self.rings(np.asarray(points)[None], np.array([alpha]))[0]
+
+    def alpha_limit(self, points: np.ndarray) -> float:
+        """:func:`alpha_limit` of one formation, from the memo where known."""
+        k = np.ascontiguousarray(points, dtype=np.float64).tobytes()
+        if k not in self._alpha_f:
+            self._alpha_f[k] = alpha_limit(points)
+        return self._alpha_f[k]

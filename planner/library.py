@@ -70,18 +70,78 @@ def simple_formation(outline: np.ndarray, m: int) -> np.ndarray | None:
     return ring if is_simple_ring(ring) else None
 
 
-@lru_cache(maxsize=8)
-def _formations(path: str, mtime_ns: int, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
-    from planner.alpha import ORDERED, alpha_limit
+def compute_formations(outlines: np.ndarray, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Outlines (K, P, 2) as formations of ``m`` robots and their α (see :func:`library_formations`),
+    worked out (the repair of crossing outlines takes seconds for the whole library)."""
+    from planner.alpha import ORDERED, alpha_limit, simple_rings
 
-    outlines, _ = _load(path, mtime_ns)
     pts = np.stack([resample_closed(o, m, start=0) for o in outlines])
     if not ordered:
-        alphas = np.array([alpha_limit(p) for p in pts])
-    else:  # an outline whose m-robot polygon crosses itself for good (thin parts) is drawn at its alpha_f
-        simple = [simple_formation(o, m) for o in outlines]
-        pts = np.stack([p if q is None else q for p, q in zip(pts, simple, strict=True)])
-        alphas = np.array([ORDERED if q is not None else alpha_limit(p) for p, q in zip(pts, simple, strict=True)])
+        return pts, np.array([alpha_limit(p) for p in pts])
+    # an outline whose m-robot polygon crosses itself for good (thin parts) is drawn at its alpha_f
+    plain = simple_rings(pts)  # simple_formation returns these as they are; only the rest are repaired
+    simple = [p if ok else simple_formation(o, m) for p, o, ok in zip(pts, outlines, plain, strict=True)]
+    pts = np.stack([p if q is None else q for p, q in zip(pts, simple, strict=True)])
+    alphas = np.array([ORDERED if q is not None else alpha_limit(p) for p, q in zip(pts, simple, strict=True)])
+    return pts, alphas
+
+
+#: Fleet sizes whose library formations are worked out ahead and stored beside the library
+#: (:func:`stored_formations_path`), so a search does not repair the outlines at every start.
+STORED_DRONES = (30,)
+
+
+def stored_formations_path(path: Path = LIBRARY_PATH) -> Path:
+    """Where the formations worked out ahead for the library at ``path`` are stored."""
+    return path.with_name(path.stem + "-formations.npz")
+
+
+def save_stored_formations(path: Path = LIBRARY_PATH, drones: tuple[int, ...] = STORED_DRONES) -> Path:
+    """Work out the library's formations for each fleet size in ``drones`` (both ways of drawing them)
+    and store them, with the library's digest, atomically beside it: the outlines that the repair
+    changed (index and points) and every α. Returns the file written."""
+    import io
+
+    from shows.io import write_atomic
+
+    outlines, _ = load_library(path)
+    arrays: dict[str, np.ndarray] = {"library_digest": np.array(library_digest(path))}
+    for m in drones:
+        plain = np.stack([resample_closed(o, m, start=0) for o in outlines])
+        pts, alphas = compute_formations(outlines, m, ordered=True)
+        changed = np.flatnonzero((pts != plain).any(axis=(1, 2)))
+        arrays[f"m{m}_changed"] = changed
+        arrays[f"m{m}_changed_points"] = pts[changed]
+        arrays[f"m{m}_ordered_alphas"] = alphas
+        arrays[f"m{m}_alpha_f"] = compute_formations(outlines, m, ordered=False)[1]
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+    out = stored_formations_path(path)
+    write_atomic(out, buf.getvalue())
+    return out
+
+
+def _stored_formations(path: Path, outlines: np.ndarray, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stored formations of the library at ``path``, when stored for ``m`` from this very library."""
+    stored = stored_formations_path(path)
+    try:
+        with np.load(stored, allow_pickle=False) as z:
+            if str(z["library_digest"]) != library_digest(path) or f"m{m}_alpha_f" not in z:
+                return None
+            pts = np.stack([resample_closed(o, m, start=0) for o in outlines])
+            if not ordered:
+                return pts, z[f"m{m}_alpha_f"].astype(np.float64)
+            pts[z[f"m{m}_changed"]] = z[f"m{m}_changed_points"]
+            return pts, z[f"m{m}_ordered_alphas"].astype(np.float64)
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+@lru_cache(maxsize=8)
+def _formations(path: str, mtime_ns: int, m: int, ordered: bool) -> tuple[np.ndarray, np.ndarray]:
+    outlines, _ = _load(path, mtime_ns)
+    found = _stored_formations(Path(path), outlines, m, ordered)
+    pts, alphas = found if found is not None else compute_formations(outlines, m, ordered)
     pts.setflags(write=False)
     alphas.setflags(write=False)
     return pts, alphas
@@ -93,6 +153,7 @@ def library_formations(m: int, path: Path = LIBRARY_PATH, ordered: bool = False)
     the robots in order) where that polygon is simple; otherwise as its α-shape at α_f. Read-only views
     of a cache: copy before changing."""
     load_library(path)  # one clear error for a missing file
+    # stored ahead for the common fleet sizes (save_stored_formations); worked out otherwise
     return _formations(str(path), path.stat().st_mtime_ns, m, ordered)
 
 

@@ -71,6 +71,35 @@ def render_contours(
     return out, rings
 
 
+def fill_polygons(polygons: list[np.ndarray | None], size: int) -> np.ndarray:
+    """Closed polygons, each (K, 2) in pixel coordinates or ``None`` (nothing), filled as PIL fills
+    them: (B, size, size) bool. One small greyscale canvas is cleared and drawn on for all of them,
+    so a polygon costs one PIL fill and one copy."""
+    out = np.zeros((len(polygons), size, size), dtype=bool)
+    img = Image.new("L", (size, size), 0)
+    draw = ImageDraw.Draw(img)
+    flat = out.reshape(len(polygons), size * size)
+    for i, poly in enumerate(polygons):
+        if poly is None:
+            continue
+        img.paste(0, (0, 0, size, size))
+        draw.polygon(poly.ravel().tolist(), fill=255)
+        flat[i] = np.frombuffer(img.tobytes(), dtype=np.uint8) != 0
+    return out
+
+
+def contour_masks(rings: list[np.ndarray | None], size: int) -> np.ndarray:
+    """Contours (K, 2) in the unit square, or ``None``, filled on the search's canvas (as
+    :func:`render_polygon` draws them): (B, size, size) bool, True where the colour goes."""
+    canvas = Canvas(size)
+    return fill_polygons([None if r is None else canvas.to_pixels(np.asarray(r)) for r in rings], size)
+
+
+def masks_to_images(masks: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
+    """Masks (B, H, W) bool as images (B, H, W, 3) uint8: ``rgb`` where True, white elsewhere."""
+    return np.where(masks[..., None], np.asarray(rgb, dtype=np.uint8), np.uint8(255))
+
+
 def render_polygon(ring: np.ndarray, rgb: tuple[int, int, int], size: int) -> np.ndarray:
     """A closed polygon (K, 2), e.g. the drones of a result in contour order, filled: (size, size, 3) uint8."""
     img = Image.new("RGB", (size, size), WHITE)
@@ -98,6 +127,23 @@ def normalised_mask(ring: np.ndarray, size_px: int = 64, mirror: bool = False) -
     img = Image.new("L", (size_px, size_px), 0)
     ImageDraw.Draw(img).polygon(list(zip(px.tolist(), py.tolist(), strict=True)), fill=255)
     return np.asarray(img) >= 128
+
+
+def normalised_masks(rings: list[np.ndarray | None], size_px: int = 64) -> np.ndarray:
+    """:func:`normalised_mask` of many rings at once, flattened: (B, size·size) bool (all False for
+    ``None`` or a ring without extent)."""
+    polys: list[np.ndarray | None] = []
+    for ring in rings:
+        if ring is None:
+            polys.append(None)
+            continue
+        pts = np.asarray(ring, dtype=np.float64)
+        if float((pts.max(axis=0) - pts.min(axis=0)).max()) <= 0:
+            polys.append(None)
+            continue
+        pts = fit_centred(pts, MASK_SPAN)
+        polys.append(np.column_stack([pts[:, 0] * size_px, (1.0 - pts[:, 1]) * size_px]))
+    return fill_polygons(polys, size_px).reshape(len(rings), size_px * size_px)
 
 
 def render_formations(

@@ -152,6 +152,32 @@ class Scorer:
             return np.zeros((0, self.embed_dim), dtype=np.float32)
         return np.concatenate(out)
 
+    def encode_masks(self, masks: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
+        """:meth:`encode_images` of two-colour images given as masks (B, image_size, image_size) bool:
+        ``rgb`` where True, white elsewhere. The same embeddings, bit for bit (the model sees the same
+        normalised pixels, in the same memory layout), without building or normalising the RGB images."""
+        import torch
+
+        size = self.image_size
+        if masks.ndim != 3 or masks.shape[1:] != (size, size):
+            raise ScorerError(f"masks must be (B, {size}, {size}), got {tuple(masks.shape)}")
+        mean = torch.tensor(self.mean, device=self.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.std, device=self.device).view(1, 3, 1, 1)
+        # the two colours through encode_images' own steps: uint8 -> /255 -> (x - mean) / std
+        two = torch.tensor([list(rgb), [255, 255, 255]], dtype=torch.uint8, device=self.device)
+        two = ((two.view(2, 1, 1, 3).permute(0, 3, 1, 2).float().div_(255.0) - mean) / std).permute(0, 2, 3, 1)
+        fg, bg = two[0, 0, 0], two[1, 0, 0]
+        out = []
+        with torch.inference_mode():
+            for start in range(0, len(masks), self.batch_size):
+                m = torch.from_numpy(np.ascontiguousarray(masks[start : start + self.batch_size])).to(self.device)
+                x = torch.where(m[..., None], fg, bg).permute(0, 3, 1, 2)  # (B, 3, H, W), channels-last as there
+                emb = self.model.encode_image(x).float()
+                out.append(torch.nn.functional.normalize(emb, dim=-1).cpu().numpy())
+        if not out:
+            return np.zeros((0, self.embed_dim), dtype=np.float32)
+        return np.concatenate(out)
+
     @property
     def embed_dim(self) -> int:
         """Dimension of the joint embedding space."""

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from planner.alpha import alpha_limit, contour_ring
+from planner.alpha import ContourMemo, alpha_limit, contour_ring
 from planner.contour import resample_closed
 from planner.errors import InvalidInput
 from shows.errors import SettingError
@@ -175,9 +175,12 @@ def vary_one(rng: np.random.Generator, f: np.ndarray, count: int, noise: float) 
     return np.clip(out, 0.0, 1.0)
 
 
-def vary_contour(rng: np.random.Generator, f: np.ndarray, alpha: float, noise: float) -> np.ndarray:
-    """All robots moved evenly onto the formation's α-shape outline, plus a little noise: (M, 2)."""
-    ring = contour_ring(f, alpha)
+def vary_contour(
+    rng: np.random.Generator, f: np.ndarray, alpha: float, noise: float, contours: ContourMemo | None = None
+) -> np.ndarray:
+    """All robots moved evenly onto the formation's α-shape outline, plus a little noise: (M, 2).
+    ``contours``: where the outline may already be known (the same outline; see :class:`ContourMemo`)."""
+    ring = contour_ring(f, alpha) if contours is None else contours.ring(f, alpha)
     if ring is None:
         return f.copy()
     moved = resample_closed(ring, len(f))
@@ -185,22 +188,28 @@ def vary_contour(rng: np.random.Generator, f: np.ndarray, alpha: float, noise: f
 
 
 def next_population(
-    rng: np.random.Generator, points: np.ndarray, alphas: np.ndarray, scores: np.ndarray, cfg: SearchConfig
+    rng: np.random.Generator,
+    points: np.ndarray,
+    alphas: np.ndarray,
+    scores: np.ndarray,
+    cfg: SearchConfig,
+    contours: ContourMemo | None = None,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """F^{k+1} from F^k and its scores.
 
     Returns (points (N, M, 2), alphas (N,), b): the first b entries are the kept best, whose
-    scores are already known.
+    scores are already known. ``contours``: a memo of outlines and α_f (the same results, sooner).
     """
+    limit = alpha_limit if contours is None else contours.alpha_limit
     order = np.argsort(-scores, kind="stable")[: cfg.n_best]
     best_p, best_a = points[order], alphas[order]
     new_p, new_a = [best_p], [best_a]
     for f, a in zip(best_p, best_a, strict=True):
         subd = vary_subd(rng, f, cfg.subd_noise)
         one = vary_one(rng, f, cfg.one_variants, cfg.one_noise)
-        contour = vary_contour(rng, f, a, cfg.contour_noise)[None]
+        contour = vary_contour(rng, f, a, cfg.contour_noise, contours)[None]
         new_p += [subd, one, contour, f[None]]
-        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([alpha_limit(f) if a >= 0 else a])]
+        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([limit(f) if a >= 0 else a])]
     kept_p = np.concatenate(new_p)[: cfg.population]
     kept_a = np.concatenate(new_a)[: cfg.population]
     fresh = cfg.population - len(kept_p)
@@ -214,8 +223,12 @@ def run_search(
     cfg: SearchConfig,
     seed: int,
     progress: Callable[[IterationRecord], None] | None = None,
+    contours: ContourMemo | None = None,
 ) -> SearchOutcome:
-    """Maximise ``objective`` over formations; exactly repeatable for a seed (given a deterministic objective)."""
+    """Maximise ``objective`` over formations; exactly repeatable for a seed (given a deterministic objective).
+
+    ``contours``: a memo of outlines and α_f for the operators, best the one the objective fills
+    (:func:`planner.shape.clip_objective`), so the kept best are not outlined again."""
     cfg.validate()
     rng = np.random.default_rng(seed)
     points, alphas, n_predefined = initial_pool(rng, cfg)
@@ -226,7 +239,7 @@ def run_search(
     for k in range(1, cfg.iterations + 1):
         if k > 1:
             prev_scores = scores
-            points, alphas, kept = next_population(rng, points, alphas, scores, cfg)
+            points, alphas, kept = next_population(rng, points, alphas, scores, cfg, contours)
             known = np.sort(prev_scores)[::-1][:kept]
             fresh = np.asarray(objective(points[kept:], alphas[kept:]), dtype=np.float64)
             scores = np.concatenate([known, fresh])

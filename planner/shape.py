@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from planner.alpha import contour_ring, effective_alpha
+from planner.alpha import ContourMemo, contour_ring, effective_alpha
 from planner.colours import COLOURS
-from planner.contour import gap_ratio, resample_closed
+from planner.contour import gap_ratios, resample_closed
 from planner.errors import InvalidInput
-from planner.render import normalised_mask, render_contours, solid_colour_images
+from planner.render import contour_masks, normalised_mask, normalised_masks, solid_colour_images
 from planner.scorers import Scorer
 from planner.search import IterationRecord, SearchConfig, SearchOutcome, run_search
 
@@ -72,6 +72,28 @@ def mask_iou(masks: np.ndarray, anchor: np.ndarray) -> np.ndarray:
     return inter / np.maximum(union, 1)
 
 
+class EmbeddingCache:
+    """Image embeddings of the contours a word's search has drawn (keyed by the exact ring, the
+    colour and the canvas), with the memo of contours: a formation met again, or another formation
+    with the same contour, is not drawn or encoded again. Shared by the anchor's pick and the search,
+    so a word the library lacks does not score the library twice."""
+
+    def __init__(self, contours: ContourMemo | None = None) -> None:
+        self.contours = contours if contours is not None else ContourMemo()
+        self.embeddings: dict[bytes, np.ndarray] = {}
+        self.encoded = 0
+        """images the scorer actually encoded (the rest came from the cache)"""
+
+
+def _ring_key(ring: np.ndarray | None) -> bytes:
+    return b"" if ring is None else np.ascontiguousarray(ring, dtype=np.float64).tobytes()
+
+
+#: An encoder batch of fewer images than this scores them a little differently (another kernel): such
+#: a chunk is encoded alone, as it is, and its embeddings are not shared.
+MIN_SHARED_BATCH = 4
+
+
 def clip_objective(
     scorer: Scorer,
     prompt: str,
@@ -81,6 +103,8 @@ def clip_objective(
     drones: int = 30,
     anchor_mask: np.ndarray | None = None,
     trust_iou: float = 0.0,
+    cache: EmbeddingCache | None = None,
+    timings: dict[str, float] | None = None,
 ):
     """Objective for :func:`planner.search.run_search`: similarity of rendered formations with the prompt.
 
@@ -91,42 +115,88 @@ def clip_objective(
     :func:`planner.render.normalised_mask`) and ``trust_iou`` > 0, a formation whose shape — compared
     the same way, position and size taken out — overlaps the anchor's by less than ``trust_iou``
     loses :data:`TRUST_WEIGHT` × the shortfall: the search refines the anchor instead of leaving it.
-    With ``overlap``, the next batch is rendered in a worker thread while the model encodes the
-    current one (torch releases the GIL), so rendering hides behind the forward pass.
+
+    The whole population is worked at once: contours (:func:`planner.alpha.contour_rings`), penalties
+    and masks as arrays, and only contours not met before are drawn and encoded (``cache``; one is
+    made when not given). With ``overlap``, the next chunk's contours and masks are worked out in a
+    thread while the model encodes the current one (torch releases the GIL). The scores are those of
+    rendering every formation and encoding it in chunks of the scorer's batch size, bit for bit.
+    ``timings``: seconds per stage are added to it ("contours", "penalties", "masks", "encode",
+    "similarity").
     """
+    import time
+
     text = scorer.encode_texts([prompt])[0]
     size, step = scorer.image_size, scorer.batch_size
     trust = anchor_mask is not None and trust_iou > 0
-    blank = np.zeros(size * size, dtype=bool)
+    cache = cache if cache is not None else EmbeddingCache()
+    salt = bytes(rgb) + size.to_bytes(4, "little")
+    penalties: dict[bytes, float] = {}
+    clock = timings if timings is not None else {}
 
-    def draw(points: np.ndarray, alphas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        images, rings = render_contours(points, alphas, rgb, size)
-        penalty = np.zeros(len(points))
-        if min_gap > 0:
-            ratios = np.array([gap_ratio(r, drones) if r is not None else 0.0 for r in rings])
-            penalty = np.maximum(0.0, min_gap - ratios)
-        if trust:
-            masks = np.stack([normalised_mask(r, size).reshape(-1) if r is not None else blank for r in rings])
-            penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(masks, anchor_mask))
-        return images, penalty
+    def tick(stage: str, t0: float) -> float:
+        t = time.perf_counter()
+        clock[stage] = clock.get(stage, 0.0) + t - t0
+        return t
+
+    def prepare(points: np.ndarray, alphas: np.ndarray):
+        """Contours, penalties and the masks still to encode of one chunk."""
+        t = time.perf_counter()
+        rings = cache.contours.rings(points, alphas)
+        keys = [_ring_key(r) for r in rings]
+        t = tick("contours", t)
+        new = {k: r for k, r in zip(keys, rings, strict=True) if k not in penalties}
+        if new:
+            todo = list(new.values())
+            penalty = np.zeros(len(todo))
+            if min_gap > 0:
+                penalty = np.maximum(0.0, min_gap - gap_ratios(todo, drones))
+            if trust:
+                penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(normalised_masks(todo, size), anchor_mask))
+            penalties.update(zip(new, penalty.tolist(), strict=True))
+        t = tick("penalties", t)
+        if len(points) < MIN_SHARED_BATCH:  # encoded as it is, alone (see MIN_SHARED_BATCH)
+            masks, todo_keys = contour_masks(rings, size), None
+        else:
+            todo_keys = list(dict.fromkeys(k for k in keys if k + salt not in cache.embeddings))
+            ring_of = dict(zip(keys, rings, strict=True))
+            masks = contour_masks([ring_of[k] for k in todo_keys], size)
+            if 0 < len(masks) < MIN_SHARED_BATCH:  # pad: a small batch would encode differently
+                masks = np.concatenate([masks, np.repeat(masks[-1:], MIN_SHARED_BATCH - len(masks), axis=0)])
+        tick("masks", t)
+        return keys, masks, todo_keys
+
+    def finish(keys: list[bytes], masks: np.ndarray, todo_keys: list[bytes] | None) -> np.ndarray:
+        t = time.perf_counter()
+        emb = scorer.encode_masks(masks, rgb) if len(masks) else np.zeros((0, len(text)), dtype=np.float32)
+        cache.encoded += len(masks) if todo_keys is None else len(todo_keys)
+        t = tick("encode", t)
+        if todo_keys is not None:
+            cache.embeddings.update((k + salt, e) for k, e in zip(todo_keys, emb, strict=False))
+            emb = np.stack([cache.embeddings[k + salt] for k in keys])
+        # one (chunk, D) @ (D,) product per chunk, as when every formation was encoded: its sums
+        # depend on the number of rows
+        sims = emb @ text - np.array([penalties[k] for k in keys])
+        tick("similarity", t)
+        return sims
 
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+        alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
         chunks = [(points[i : i + step], alphas[i : i + step]) for i in range(0, len(points), step)]
         scores = []
         if not overlap or len(chunks) < 2:
             for chunk in chunks:
-                images, penalty = draw(*chunk)
-                scores.append(scorer.encode_images(images) @ text - penalty)
+                scores.append(finish(*prepare(*chunk)))
             return np.concatenate(scores).astype(np.float64) if scores else np.zeros(0)
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = pool.submit(draw, *chunks[0])
+            pending = pool.submit(prepare, *chunks[0])
             for k in range(len(chunks)):
-                images, penalty = pending.result()
+                prepared = pending.result()
                 if k + 1 < len(chunks):
-                    pending = pool.submit(draw, *chunks[k + 1])
-                scores.append(scorer.encode_images(images) @ text - penalty)
+                    pending = pool.submit(prepare, *chunks[k + 1])
+                scores.append(finish(*prepared))
         return np.concatenate(scores).astype(np.float64)
 
     return objective
@@ -218,9 +288,17 @@ class Anchor:
         return {"source": self.source, "word": self.word}
 
 
-def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int], config: SearchConfig) -> Anchor | None:
+def pick_anchor(
+    scorer: Scorer,
+    word: str,
+    prompt: str,
+    rgb: tuple[int, int, int],
+    config: SearchConfig,
+    cache: EmbeddingCache | None = None,
+) -> Anchor | None:
     """The trust region's anchor (see :class:`planner.search.SearchConfig` ``trust_iou``), or ``None``
-    when the search runs free (no library or no trust region)."""
+    when the search runs free (no library or no trust region). ``cache``: shared with the search, so
+    the library outlines scored here are not encoded again in F⁰."""
     if not config.library or config.trust_iou <= 0:
         return None
     from planner.library import library_formations, load_library, word_formations
@@ -231,7 +309,7 @@ def pick_anchor(scorer: Scorer, word: str, prompt: str, rgb: tuple[int, int, int
         k = 0
     else:  # a word the library lacks: CLIP picks among every outline
         points, alphas = library_formations(config.drones, ordered=True)
-        objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones)
+        objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones, cache=cache)
         k = int(np.argmax(objective(points, alphas)))
         source, owner = "clip", load_library()[1][k]
     ring = contour_ring(points[k], float(alphas[k]))
@@ -256,10 +334,12 @@ def search_shape_outcome(
     seed: int,
     progress: Callable[[IterationRecord], None] | None = None,
     colour: str | None = None,
+    timings: dict[str, float] | None = None,
 ) -> tuple[ShapeResult, SearchOutcome]:
     """Run the whole per-word pipeline; also return the raw search outcome (for figures and logs).
 
     ``colour`` skips the colour pick when the caller has already made it with the same scorer.
+    ``timings``: seconds per stage of the search's objective are added to it (see :func:`clip_objective`).
     """
     word = normalise_word(word)
     config.validate()
@@ -269,10 +349,12 @@ def search_shape_outcome(
         raise InvalidInput(f"unknown colour {colour!r}; choose from {', '.join(COLOURS)}")
     rgb = COLOURS[colour]
     prompt = make_prompt(colour, word)
-    anchor = pick_anchor(scorer, word, prompt, rgb, config)
+    cache = EmbeddingCache()
+    anchor = pick_anchor(scorer, word, prompt, rgb, config, cache)
     objective = clip_objective(scorer, prompt, rgb, min_gap=config.min_gap, drones=config.drones,
-                               anchor_mask=None if anchor is None else anchor.mask, trust_iou=config.trust_iou)
-    outcome = run_search(objective, config, seed, progress)
+                               anchor_mask=None if anchor is None else anchor.mask, trust_iou=config.trust_iou,
+                               cache=cache, timings=timings)
+    outcome = run_search(objective, config, seed, progress, contours=cache.contours)
     result = ShapeResult(
         word=word,
         colour=colour,

@@ -23,7 +23,13 @@ from pathlib import Path
 import numpy as np
 
 from planner.contour import resample_closed
-from planner.library import LIBRARY_PATH, normalise_outline, save_library
+from planner.library import (
+    LIBRARY_PATH,
+    STORED_DRONES,
+    normalise_outline,
+    save_library,
+    save_stored_formations,
+)
 from planner.training.judge import SilhouetteJudge, normalised_mask
 
 PER_WORD = 2
@@ -91,8 +97,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     outlines, words = build_library(cached_dataset(args.cache), args.per_word)
     save_library(outlines, words, args.out)
+    stored = save_stored_formations(args.out)
     print(f"library: {len(words)} outlines of {len(set(words))} words -> {args.out} "
-          f"({args.out.stat().st_size / 1e3:.0f} kB)")
+          f"({args.out.stat().st_size / 1e3:.0f} kB); formations for {', '.join(map(str, STORED_DRONES))} drones "
+          f"worked out ahead -> {stored}")
     return 0
 
 
