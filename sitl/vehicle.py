@@ -413,7 +413,9 @@ class Vehicle:
         pos = self.est_pos_ned_m()
         vz = self.dyn.state.vel_ned_m_s[2]
         if self.phase == Phase.TAKEOFF:
-            self.ctrl.speed_up_limit_m_s = cfg.takeoff_speed_m_s
+            # GUIDED's takeoff climbs at PILOT_SPEED_UP; the drone show's auto-takeoff at WPNAV_SPEED_UP
+            show = self.mode == Mode.DRONE_SHOW
+            self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s if show else cfg.takeoff_speed_m_s
             tp0 = self.target.pos_ned_m
             if not self.spooling() and tp0 is not None and tp0[2] > -self.takeoff_alt_m:
                 self.target.pos_ned_m = (tp0[0], tp0[1], -self.takeoff_alt_m)
