@@ -123,7 +123,9 @@ class Trajectory:
     def _locate(self, t_s: float) -> tuple[Segment | None, float]:
         """(segment, u) at ``t_s``: the first segment that ends at or after t (libskybrush's player walks
         forward while a segment ends before t), times before 0 read as 0; (None, 1) after the last one."""
-        t_ms = max(t_s, 0.0) * 1000.0
+        # to the ns: a time on a segment boundary belongs to the earlier segment, as in libskybrush (whose
+        # float seconds compare equal there; 7.412 * 1000 in doubles is a hair past 7412)
+        t_ms = round(max(t_s, 0.0) * 1000.0, 6) if math.isfinite(t_s) else math.inf
         i = bisect.bisect_left(self._ends, t_ms) if math.isfinite(t_ms) else len(self.segments)
         if i >= len(self.segments):
             return None, 1.0
@@ -307,6 +309,14 @@ def _landing_in_descent(run: tuple[Segment, ...], to_descend: float) -> float:
 
 
 # ---------------------------------------------------------------------- light program
+_F32 = struct.Struct("<f")
+
+
+def _f32(x: float) -> float:
+    """``x`` rounded to single precision (C's float)."""
+    return _F32.unpack(_F32.pack(x))[0]
+
+
 RGB = tuple[int, int, int]
 BLACK: RGB = (0, 0, 0)
 WHITE: RGB = (255, 255, 255)
@@ -397,9 +407,10 @@ class LightPlayer:
         self._fade_step(now)
 
     def _fade_step(self, now: int) -> bool:
-        p = 0.0 if now < self.fade_start else (1.0 if self.fade_len == 0 else min((now - self.fade_start) / self.fade_len, 1.0))
+        # in single precision, as libskybrush (a channel that lands on an integer is truncated alike)
+        p = 0.0 if now < self.fade_start else (1.0 if self.fade_len == 0 else min(_f32((now - self.fade_start) / self.fade_len), 1.0))
         a, b = self.fade_from, self.fade_to
-        self.color = tuple(int(min(max(a[i] + (b[i] - a[i]) * p, 0.0), 255.0)) for i in range(3))  # type: ignore[assignment]
+        self.color = tuple(int(min(max(_f32(a[i] + _f32((b[i] - a[i]) * p)), 0.0), 255.0)) for i in range(3))  # type: ignore[assignment]
         return p < 1.0
 
     def _execute(self) -> None:
