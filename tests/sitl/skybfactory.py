@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import struct
 
-from sitl.skyb import ap_crc32
+from sitl.skyb import BLOCK_LIGHT_PROGRAM, BLOCK_TRAJECTORY, ap_crc32
 
 _COUNT_BITS = {0: 0, 1: 1, 3: 2, 7: 3}
 
@@ -77,3 +77,18 @@ def loop(times: int, body: bytes) -> bytes:
 
 
 END = b"\x00"
+
+
+def gentle_show() -> tuple[bytes, list[tuple[float, tuple[int, int, int]]]]:
+    """Our own show (Skybrush frame, mm): 1 s on the ground, up 5 m in 5 s, 6 m forward in 8 s, 4 m left in
+    8 s, down in 5 s; lights red, green at 3 s, blue at 8 s, white at 14 s, magenta at 18 s, black at 22 s."""
+    segs = [(1000, [], [], []), (5000, [], [], [5000.0]),
+            (8000, [0.0, 6000.0, 6000.0], [], []), (8000, [], [0.0, 4000.0, 4000.0], []),
+            (5000, [], [], [0.0])]
+    steps = [(0.0, (255, 0, 0)), (3.0, (0, 255, 0)), (8.0, (0, 0, 255)), (14.0, (255, 255, 255)),
+             (18.0, (255, 0, 255)), (22.0, (0, 0, 0))]
+    code = b"".join(set_color(c, int(round((t1 - t0) / 0.02)))
+                    for (t0, c), (t1, _) in zip(steps, steps[1:] + [(30.0, (0, 0, 0))], strict=True))
+    data = skyb_file([(BLOCK_TRAJECTORY, trajectory_block((0.0, 0.0, 0.0), segs, 1)),
+                      (BLOCK_LIGHT_PROGRAM, code + END)])
+    return data, steps

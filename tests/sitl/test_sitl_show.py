@@ -18,7 +18,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sitl.config import SimConfig
 from sitl.faults import Fault
 from sitl.geo import ne_to_latlon
-from sitl.skyb import BLOCK_LIGHT_PROGRAM, BLOCK_TRAJECTORY
 from sitl.world import World
 from tests.sitl import skybfactory as sf
 from tests.sitl.conftest import Gcs, fly
@@ -128,21 +127,6 @@ def rig(world_factory: Callable[..., tuple[World, int]], make_gcs: Callable[...,
     return Rig(world, g)
 
 
-def _gentle_file() -> tuple[bytes, list[tuple[float, tuple[int, int, int]]]]:
-    """Our own show (Skybrush frame, mm): 1 s on the ground, up 5 m in 5 s, 6 m forward in 8 s, 4 m left in
-    8 s, down in 5 s; lights red, green at 3 s, blue at 8 s, white at 14 s, magenta at 18 s, black at 22 s."""
-    segs = [(1000, [], [], []), (5000, [], [], [5000.0]),
-            (8000, [0.0, 6000.0, 6000.0], [], []), (8000, [], [0.0, 4000.0, 4000.0], []),
-            (5000, [], [], [0.0])]
-    steps = [(0.0, (255, 0, 0)), (3.0, (0, 255, 0)), (8.0, (0, 0, 255)), (14.0, (255, 255, 255)),
-             (18.0, (255, 0, 255)), (22.0, (0, 0, 0))]
-    code = b"".join(sf.set_color(c, int(round((t1 - t0) / 0.02)))
-                    for (t0, c), (t1, _) in zip(steps, steps[1:] + [(30.0, (0, 0, 0))], strict=True))
-    data = sf.skyb_file([(BLOCK_TRAJECTORY, sf.trajectory_block((0.0, 0.0, 0.0), segs, 1)),
-                         (BLOCK_LIGHT_PROGRAM, code + sf.END)])
-    return data, steps
-
-
 def test_a_show_from_our_exporter_is_flown_onboard(rig: Rig):
     from shows.io import read_show
     from shows.skyb import encode_drone
@@ -200,7 +184,7 @@ def test_a_show_from_our_exporter_is_flown_onboard(rig: Rig):
 
 
 def test_lights_change_at_the_programmed_times(rig: Rig):
-    data, steps = _gentle_file()
+    data, steps = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     v = rig.v
     start_unix = rig.start_in(11)
@@ -234,7 +218,7 @@ def test_lights_change_at_the_programmed_times(rig: Rig):
 
 
 def test_a_late_authorisation_is_a_missed_start_held_on_the_ground(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     v = rig.v
     start_unix = rig.start_in(3, auth=0)
@@ -253,7 +237,7 @@ def test_a_late_authorisation_is_a_missed_start_held_on_the_ground(rig: Rig):
 
 
 def test_a_misplaced_vehicle_never_starts_its_motors(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (20.0, 0.0), 0.0)  # its takeoff point is 20 m away (SHOW_TAKEOFF_ERR 3 m)
     v = rig.v
     start_unix = rig.start_in(10)
@@ -266,7 +250,7 @@ def test_a_misplaced_vehicle_never_starts_its_motors(rig: Rig):
 
 
 def test_withdrawn_authorisation_stops_the_motors(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     v = rig.v
     start_unix = rig.start_in(12)
@@ -280,7 +264,7 @@ def test_withdrawn_authorisation_stops_the_motors(rig: Rig):
 
 
 def test_a_lost_link_mid_show_leaves_it_flying_its_show(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     v, w = rig.v, rig.world
     start_unix = rig.start_in(10)
@@ -307,7 +291,7 @@ def test_a_lost_link_mid_show_leaves_it_flying_its_show(rig: Rig):
 
 
 def test_reload_and_clear_are_refused_while_armed(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     g, v = rig.gcs, rig.v
     start_unix = rig.start_in(12)
@@ -332,7 +316,7 @@ def test_reload_and_clear_are_refused_while_armed(rig: Rig):
 
 
 def test_parameters_are_the_fallback_for_origin_start_and_authorisation(rig: Rig):
-    data, _ = _gentle_file()
+    data, _ = sf.gentle_show()
     g, v = rig.gcs, rig.v
     assert v.files.write("/collmot/show.skyb", data) == 0
     g.mav.command_long_send(1, 1, mavlink.MAV_CMD_USER_1, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -398,7 +382,7 @@ def test_fleet_gps_clock_is_the_wall_clock_and_skybrush_streams(tmp_path: Path):
 
 
 def test_lights_only_authorisation_plays_the_lights_on_the_ground(rig: Rig):
-    data, steps = _gentle_file()
+    data, steps = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
     v = rig.v
     start_unix = rig.start_in(5, auth=3)
