@@ -204,6 +204,8 @@ class Vehicle:
             return False, f"mode {mode_number} not supported"
         if mode == Mode.STABILIZE and self.is_flying():
             return False, "STABILIZE is not flown by this SITL"
+        if mode == Mode.DRONE_SHOW and self.mode == Mode.DRONE_SHOW:
+            return True, ""  # as ArduPilot's set_mode: the same mode again changes nothing (the show goes on)
         if mode in (Mode.RTL, Mode.LAND) and not self.is_flying():
             if self.mode == Mode.DRONE_SHOW:
                 self.show.exit()

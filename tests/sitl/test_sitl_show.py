@@ -393,3 +393,19 @@ def test_lights_only_authorisation_plays_the_lights_on_the_ground(rig: Rig):
     start_packet(rig.gcs, None, 0, keep_time=True)  # revoked: initialised again, and the start is long past
     rig.fly(0.5)
     assert v.show.stage.name == "LANDED" and not v.armed
+
+
+def test_mode_127_again_mid_show_changes_nothing(rig: Rig):
+    data, _ = sf.gentle_show()
+    rig.upload_and_configure(data, (0.0, 0.0), 0.0)
+    v, g = rig.v, rig.gcs
+    start_unix = rig.start_in(10)
+    rig.fly(start_unix + 8.0 - rig.unix_s())
+    assert v.show.stage.name == "PERFORMING"
+    g.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 127)  # a GCS's retry
+    rig.fly(0.5)
+    assert acks(g, mavlink.MAV_CMD_DO_SET_MODE)[-1] == mavlink.MAV_RESULT_ACCEPTED
+    assert v.show.stage.name == "PERFORMING"
+    g.command(mavlink.MAV_CMD_NAV_LAND)  # the operator's abort: LAND leaves the show
+    rig.fly(0.5)
+    assert v.mode == 9 and v.show.stage.name == "OFF" and v.phase.name == "LANDING"
