@@ -21,10 +21,15 @@ class ShowClock:
     """Call :meth:`start` with the show time to begin at; :meth:`now` is then the show time."""
 
     def __init__(self, fleet: Fleet, speedup: float = 1.0, source: str = "wall",
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
+                 monotonic: Callable[[], float] = time.monotonic, extrapolate_s: float = 0.2,
+                 fresh_wall_s: float = 1.0) -> None:
+        """``extrapolate_s``: a vehicle's clock is advanced by at most this much (its seconds) since its
+        last position; ``fresh_wall_s``: only vehicles heard this recently (wall) count. Both should
+        cover one telemetry period (10 Hz by default; onboard mode asks 1-2 Hz)."""
         if source not in CLOCKS:
             raise ValueError(f"clock must be one of {CLOCKS}, got {source!r}")
         self.fleet, self.speedup, self.source, self._mono = fleet, speedup, source, monotonic
+        self.extrapolate_s, self.fresh_wall_s = extrapolate_s, fresh_wall_s
         self._t0 = 0.0
         self._wall0 = 0.0
         self._veh0: float | None = None
@@ -32,12 +37,12 @@ class ShowClock:
         self._offsets: np.ndarray | None = None
 
     def vehicle_time_s(self) -> float | None:
-        """Median of the vehicles' clocks, each extrapolated by at most 0.2 s since last heard."""
+        """Median of the vehicles' clocks, each extrapolated by at most ``extrapolate_s`` since last heard."""
         now = self._mono()
         ts = [
-            st.boot_time_s + min(self.speedup * (now - st.pos_wall_s), 0.2)
+            st.boot_time_s + min(self.speedup * (now - st.pos_wall_s), self.extrapolate_s)
             for st in (link.state for link in self.fleet.links)
-            if st.boot_time_s is not None and now - st.pos_wall_s < 1.0
+            if st.boot_time_s is not None and now - st.pos_wall_s < self.fresh_wall_s
         ]
         return float(np.median(ts)) if ts else None
 

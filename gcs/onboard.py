@@ -29,6 +29,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs import showproto as sp
+from gcs.clock import ShowClock
 from gcs.errors import FlightAborted
 from gcs.flight import Flight
 from gcs.flightdata import Event, FlightConfig, OnboardConfig, Role
@@ -61,15 +62,17 @@ def orientation_deg(heading_deg: float) -> float:
     return round((heading_deg + 90.0) % 360.0, 3)
 
 
-def vehicle_unix_s(st: VehicleState, speedup: float, now_wall_s: float) -> float | None:
+def vehicle_unix_s(st: VehicleState, speedup: float, now_wall_s: float, extrapolate_s: float = 0.5) -> float | None:
     """The vehicle's UTC now (unix seconds) from its last SYSTEM_TIME, advanced by its boot clock
-    (LOCAL_POSITION_NED) or, without a newer position, by the wall clock times ``speedup``."""
+    (LOCAL_POSITION_NED, advanced by at most ``extrapolate_s`` since it came); without a newer
+    position, the SYSTEM_TIME as it is."""
     if st.system_time_unix_s is None or st.system_time_boot_s is None:
         return None
     boot = st.boot_time_s if st.boot_time_s is not None and st.boot_time_s >= st.system_time_boot_s else None
     if boot is None:
-        return st.system_time_unix_s + speedup * max(0.0, now_wall_s - st.heard_wall_s)
-    return st.system_time_unix_s + (boot - st.system_time_boot_s) + min(speedup * max(0.0, now_wall_s - st.pos_wall_s), 0.2)
+        return st.system_time_unix_s  # (when it came is not kept: at most one SYSTEM_TIME period old)
+    return (st.system_time_unix_s + (boot - st.system_time_boot_s)
+            + min(speedup * max(0.0, now_wall_s - st.pos_wall_s), extrapolate_s))
 
 
 class OnboardRoles(Roles):
@@ -180,6 +183,11 @@ class OnboardFlight(Flight):
         self.onb = (config or FlightConfig()).onboard
         self._status_cache: dict[int, tuple[float, sp.ShowStatus]] = {}
         super().__init__(fleet, show, frame, config, on_progress, on_event, monotonic)
+        # positions come at 1-2 Hz: the vehicle clock extrapolates over one period (stream mode's 0.2 s
+        # cap made the show clock lag the vehicles' by up to 0.3 s)
+        period_s = 1.0 / self.onb.position_hz
+        self.clock = ShowClock(fleet, self.cfg.speedup, self.cfg.clock, monotonic=monotonic,
+                               extrapolate_s=period_s, fresh_wall_s=max(1.0, 2.0 * period_s / self.cfg.speedup))
         self.payloads = list(payloads)
         self.upload = upload or (lambda fleet, data: ftp_upload(fleet, data, self.onb.ftp))
         self.auth = _AUTH[self.onb.auth]
@@ -192,6 +200,9 @@ class OnboardFlight(Flight):
         self._led_seen = np.full(self.n, -np.inf)
         self._led_last: dict[int, tuple[int, int, int]] = {}
         self.led_source = "none"
+        self._sample_wall = np.full(self.n, -np.inf)
+        self._sample_pos = np.full((self.n, 3), np.nan)
+        self._sample_plan = np.full((self.n, 3), np.nan)
         self.onboard_report: dict = {}
 
     def _make_roles(self, monotonic: Callable[[], float]) -> Roles:
@@ -301,13 +312,16 @@ class OnboardFlight(Flight):
         if self.cfg.clock == "wall":
             return time.time()
         now = time.monotonic()
-        vals = [v for v in (vehicle_unix_s(link.state, self.cfg.speedup, now) for link in self.fleet.links)
+        vals = [v for v in (vehicle_unix_s(link.state, self.cfg.speedup, now, self.clock.extrapolate_s)
+                            for link in self.fleet.links)
                 if v is not None]
         if not vals:
             raise FlightAborted("no vehicle reports its time (SYSTEM_TIME): the start time cannot be set on their clock")
         return float(np.median(vals))
 
     def _schedule(self) -> float:
+        """The start time (whole GPS seconds, countdown_s from now), each vehicle's boot clock at it;
+        returns the show time now, on the vehicles' clocks where the show clock follows them."""
         now = self._vehicle_unix_now()
         # whole seconds: what the firmware's SHOW_START_TIME keeps
         self.start_unix_s = float(math.ceil(now + self.onb.countdown_s))
@@ -317,6 +331,11 @@ class OnboardFlight(Flight):
             st = link.state
             if st.system_time_unix_s is not None and st.system_time_boot_s is not None:
                 self.boot0_s[i] = st.system_time_boot_s + (self.start_unix_s - st.system_time_unix_s)
+        veh = self.clock.vehicle_time_s() if self.cfg.clock == "vehicle" else None
+        if veh is not None and np.isfinite(self.boot0_s).any():
+            # the show time as the boot clocks say it (each vehicle's own start on its own clock): no
+            # SYSTEM_TIME-to-position timing enters the show clock
+            t0 = veh - float(np.nanmedian(self.boot0_s))
         # sent by the first tick (and again until confirmed): a fault injected at the show clock's first
         # reading comes before it, as a link lost while the operator starts the show would
         self.onboard_report["start"] = {"gps_week": week, "gps_tow_s": round(tow, 3), "unix_s": self.start_unix_s,
@@ -361,6 +380,24 @@ class OnboardFlight(Flight):
 
     def _commanded(self) -> np.ndarray:
         return (self.role == Role.ABORT) & ~self.lost
+
+    def _record_tick(self, t: float, pos: np.ndarray, plan_pos: np.ndarray, corrected: np.ndarray) -> None:
+        """Record each vehicle's last position as it came, against the plan at the time its own clock
+        stamped it (not extrapolated to the tick: positions come at 1-2 Hz)."""
+        sample_pos, sample_plan = self._samples(t)
+        super()._record_tick(t, sample_pos, sample_plan, corrected)
+
+    def _samples(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        for i, link in enumerate(self.fleet.links):
+            st = link.state
+            if st.pos_ned_m is None or st.pos_wall_s == self._sample_wall[i]:
+                continue
+            self._sample_wall[i] = st.pos_wall_s
+            own = st.boot_time_s - self.boot0_s[i] if st.boot_time_s is not None else math.nan
+            t_i = own if math.isfinite(own) else t
+            self._sample_pos[i] = self.frame.ned_to_enu(i, np.asarray(st.pos_ned_m, dtype=np.float64))
+            self._sample_plan[i] = self.show.drones[i].trajectory.sample(np.array([t_i]))[0][0]
+        return self._sample_pos, self._sample_plan
 
     def _live(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         enu, v_enu, age, _alive = super()._live()

@@ -27,9 +27,11 @@ def test_onboard_rehearsal_with_loss_a_missed_start_and_a_lost_link(tmp_path, ca
     show = tmp_path / "line.json"
     write_show(line_show(3), show)
     faults = tmp_path / "faults.txt"
-    # sysid 3 unheard from the show clock's first reading (before the start time goes out) for 15 s:
-    # it never gets its start; sysid 2 loses its link for 6 s in the middle of its show
-    faults.write_text("link_loss:sysid=3,at=-100,duration=15\nlink_loss:sysid=2,at=8,duration=6\n")
+    # sysid 3's position estimate 5 m off from 15 s before the start for 30 s: beyond SHOW_TAKEOFF_ERR (3 m),
+    # so its firmware refuses to start the motors and gives up 5 s late; sysid 2 loses its link for 6 s in
+    # the middle of its show
+    faults.write_text('{"kind": "gps_glitch", "sysid": 3, "at_s": -15, "duration_s": 30, "offset_m": [5, 0, 0]}\n'
+                      "link_loss:sysid=2,at=8,duration=6\n")
     report = tmp_path / "flight.json"
     code = main(["rehearse", str(show), "--mode", "onboard", "--speedup", "4", "--base-port", str(free_udp_base(3)),
                  "--loss", "0.1", "--faults", str(faults), "--report", str(report), "--quiet",
@@ -45,7 +47,7 @@ def test_onboard_rehearsal_with_loss_a_missed_start_and_a_lost_link(tmp_path, ca
     assert onb["upload_bytes"] > 0 and {e["kind"] for e in rep["events"]} >= {"uploaded", "start_time"}
     assert onb["missed_start"] == [3] and onb["flew_unheard"] == [2]
     by = {(e["sysid"], e["kind"]): e["text"] for e in rep["events"]}
-    assert "held on the ground" in by[(3, "missed_start")] and "not confirmed" in by[(3, "missed_start")]
+    assert "held on the ground" in by[(3, "missed_start")] and "after its takeoff time" in by[(3, "missed_start")]
     assert "flies its show onboard" in by[(2, "link_lost")] and (2, "link_regained") in by
     roles = {v["sysid"]: v["final_role"] for v in rep["vehicles"]}
     assert roles == {1: "DONE", 2: "DONE", 3: "OUT"}

@@ -119,7 +119,8 @@ def test_vehicle_time_follows_its_boot_clock() -> None:
     st = VehicleState(1, system_time_unix_s=1000.0, system_time_boot_s=50.0, boot_time_s=53.0, pos_wall_s=7.0,
                       heard_wall_s=7.0)
     assert vehicle_unix_s(st, 4.0, 7.0) == pytest.approx(1003.0)
-    assert vehicle_unix_s(st, 4.0, 7.01) == pytest.approx(1003.04)  # extrapolated, at most 0.2 s
+    assert vehicle_unix_s(st, 4.0, 7.01) == pytest.approx(1003.04)  # extrapolated
+    assert vehicle_unix_s(st, 4.0, 9.0, extrapolate_s=0.5) == pytest.approx(1003.5)  # at most one period
     assert vehicle_unix_s(VehicleState(2), 1.0, 0.0) is None
 
 
