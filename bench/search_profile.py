@@ -1,13 +1,12 @@
 """Where a word's time goes in the formation search, and the pipeline against the bare encoder.
 
-For each word the whole per-word pipeline (colour, anchor, search) runs twice:
-
-* **breakdown** (the objective's overlap off, so the stages add up to the wall time): colour pick,
-  anchor pick (library formations, CLIP's pick for a word the library lacks), α-shapes / α_f
-  (``contours``), penalties (legibility and trust-region masks), rendering (``masks``), the scorer's
-  forward pass (``encode``), the similarity products, the operators (``next_population``: variations,
-  α_f of the best), and the rest (bookkeeping and Python overhead) as the wall time left over;
-* **as shipped** (overlap on): the word's seconds, the search's seconds and evaluations per second.
+For each word the whole per-word pipeline (colour, anchor, search) runs as shipped, its parts timed
+(they run one after the other, so they add up to the wall time): colour pick, anchor pick (library
+formations, CLIP's pick for a word the library lacks), α-shapes / α_f (``contours``), penalties
+(legibility and trust-region masks), rendering (``masks``), the scorer's forward pass (``encode``),
+the similarity products, the operators (``next_population``: variations, α_f of the best), and the
+rest (bookkeeping and Python overhead) as the wall time left over. ``--overlap`` runs each word
+again with the objective's render thread on, for comparison.
 
 Then the bare encoder (``Scorer.encode_images`` on the word's own evaluated formations, rendered
 beforehand, in batches of the scorer's size) gives the time the model alone needs for the same
@@ -159,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--library", type=int, default=SearchConfig.library)
     ap.add_argument("--trust-iou", type=float, default=SearchConfig.trust_iou)
     ap.add_argument("--rounds", type=int, default=3, help="rounds of the bare encoder per word (median)")
+    ap.add_argument("--overlap", action="store_true", help="also run each word with the render thread on")
     args = ap.parse_args(argv)
 
     words = args.word_list.split(",") if args.word_list else list(PAPER_WORDS[: args.words])
@@ -173,10 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     shape_mod.search_shape_outcome(words[0], scorer, SearchConfig(population=64, iterations=2, n_best=8,
                                    library=cfg.library, min_gap=cfg.min_gap, trust_iou=cfg.trust_iou), 0)  # warm-up
     total = dict.fromkeys((*STAGES, "rest"), 0.0)
-    wall_sum = shipped_sum = search_sum = bare_sum = 0.0
+    wall_sum = search_sum = bare_sum = thread_sum = 0.0
     evals = encoded = 0
-    print(f"\n{'word':<12}{'breakdown s':>12}{'word s':>8}{'search s':>10}{'evals':>7}{'encoded':>9}"
-          f"{'bare enc s':>11}{'pipe/bare':>10}")
+    print(f"\n{'word':<12}{'word s':>8}{'search s':>10}{'evals':>7}{'encoded':>9}{'bare enc s':>11}{'pipe/bare':>10}"
+          + (f"{'thread s':>10}" if args.overlap else ""))
     for word in words:
         wall, inst, outcome = run_word(scorer, word, cfg, args.seed, overlap=False)
         for stage in STAGES:
@@ -185,25 +185,30 @@ def main(argv: list[str] | None = None) -> int:
         total["rest"] += wall - inst.clock.get("colour", 0.0) - inst.clock.get("anchor", 0.0) - inner \
             - inst.clock.get("operators", 0.0)
         wall_sum += wall
-        shipped, live, outcome2 = run_word(scorer, word, cfg, args.seed, overlap=True)
-        assert np.array_equal(outcome2.points, outcome.points) and outcome2.score == outcome.score
-        bare = bare_encoder_s(scorer, live.evaluated, _rgb_of(scorer, word), args.rounds)
-        shipped_sum += shipped
-        search_sum += live.search_s
+        search_sum += inst.search_s
+        bare = bare_encoder_s(scorer, inst.evaluated, _rgb_of(scorer, word), args.rounds)
         bare_sum += bare
         evals += outcome.evaluations
-        n_encoded = _encoded_count(live)
+        n_encoded = _encoded_count(inst)
         encoded += n_encoded
-        print(f"{word:<12}{wall:12.2f}{shipped:8.2f}{live.search_s:10.2f}{outcome.evaluations:7d}{n_encoded:9d}"
-              f"{bare:11.2f}{bare / live.search_s:10.2f}", flush=True)
+        line = (f"{word:<12}{wall:8.2f}{inst.search_s:10.2f}{outcome.evaluations:7d}{n_encoded:9d}"
+                f"{bare:11.2f}{bare / inst.search_s:10.2f}")
+        if args.overlap:  # the same search with the render thread on, for comparison
+            threaded, live, outcome2 = run_word(scorer, word, cfg, args.seed, overlap=True)
+            assert np.array_equal(outcome2.points, outcome.points) and outcome2.score == outcome.score
+            thread_sum += live.search_s
+            line += f"{live.search_s:10.2f}"
+        print(line, flush=True)
     n = len(words)
-    print(f"\nbreakdown (overlap off; mean per word, {wall_sum / n:.2f} s):")
+    print(f"\nwhere a word's time goes (mean per word, {wall_sum / n:.2f} s):")
     for stage in (*STAGES, "rest"):
         print(f"  {LABELS[stage]:<34}{total[stage] / n:7.3f} s {100 * total[stage] / wall_sum:6.1f} %")
-    print(f"\nas shipped (overlap on): {shipped_sum / n:.2f} s per word, search {search_sum / n:.2f} s, "
-          f"{evals / search_sum:.0f} evaluations/s ({encoded} of {evals} encoded, the rest from the cache)")
+    print(f"\n{wall_sum / n:.2f} s per word, search {search_sum / n:.2f} s, {evals / search_sum:.0f} evaluations/s "
+          f"({encoded} of {evals} evaluations encoded, the rest from the cache)")
     print(f"bare encoder on the same evaluations: {bare_sum / n:.2f} s per word, {evals / bare_sum:.0f} images/s; "
           f"pipeline / bare encoder = {bare_sum / search_sum:.2f}")
+    if args.overlap:
+        print(f"with the render thread (overlap on): search {thread_sum / n:.2f} s per word")
     return 0
 
 

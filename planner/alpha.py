@@ -97,6 +97,49 @@ def triangulate(points: np.ndarray) -> Triangulation | None:
     return Triangulation(pts, simp, radii, vertex_of)
 
 
+def triangulate_many(formations: list[np.ndarray]) -> list[Triangulation | None]:
+    """:func:`triangulate` of many formations (each (M, 2)): one Qhull call each, the rest (radii,
+    orientation) for all of them at once, with the same numbers."""
+    pts_list = [np.asarray(p, dtype=np.float64) for p in formations]
+    found: list[tuple[int, np.ndarray, np.ndarray]] = []
+    for n, pts in enumerate(pts_list):
+        if len(pts) < 3:
+            continue
+        try:
+            tri = Delaunay(pts)
+        except QhullError:
+            continue
+        found.append((n, tri.simplices.astype(np.int64), tri.coplanar))
+    out: list[Triangulation | None] = [None] * len(pts_list)
+    if not found:
+        return out
+    offsets = np.cumsum([0] + [len(pts_list[n]) for n, _, _ in found])
+    sizes = np.cumsum([0] + [len(simp) for _, simp, _ in found])
+    allp = np.concatenate([pts_list[n] for n, _, _ in found])
+    simp = np.concatenate([sm + off for (_, sm, _), off in zip(found, offsets, strict=False)])
+    a, b, c = allp[simp[:, 0]], allp[simp[:, 1]], allp[simp[:, 2]]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    la = np.hypot(*(b - c).T)
+    lb = np.hypot(*(c - a).T)
+    lc = np.hypot(*(a - b).T)
+    with np.errstate(divide="ignore", invalid="ignore"):  # degenerate triangles are dropped below
+        radii = la * lb * lc / (2.0 * np.abs(cross))
+    keep = np.abs(cross) > 1e-12
+    for f, (n, sm, coplanar) in enumerate(found):
+        lo, hi = sizes[f], sizes[f + 1]
+        k = keep[lo:hi]
+        if not k.any():
+            continue
+        s_f = sm[k]
+        cw = cross[lo:hi][k] < 0
+        s_f[cw] = s_f[cw][:, [0, 2, 1]]
+        vertex_of = np.arange(len(pts_list[n]))
+        if len(coplanar):
+            vertex_of[coplanar[:, 0]] = coplanar[:, 2]
+        out[n] = Triangulation(pts_list[n], s_f, radii[lo:hi][k], vertex_of)
+    return out
+
+
 def kept_triangles(tri: Triangulation, alpha: float) -> np.ndarray:
     """Simplices (K, 3) kept at ``alpha``."""
     if alpha <= 0:
@@ -143,20 +186,36 @@ def signed_area(ring: np.ndarray) -> float:
 
 
 def _simple_polygon(tri: Triangulation, simplices: np.ndarray) -> np.ndarray | None:
-    """The single boundary loop of ``simplices`` when they form one simple polygon holding every point."""
+    """The single boundary loop of ``simplices`` when they form one simple polygon holding every point.
+
+    The loop is the one :func:`boundary_loops` chains (same start, same order): when no vertex has two
+    boundary edges leaving it, the boundary is disjoint cycles and the one from the first boundary
+    edge is followed; a vertex with two would be visited twice or split the boundary (no polygon)."""
     if len(simplices) == 0:
         return None
     covered = np.zeros(len(tri.points), dtype=bool)
     covered[simplices.ravel()] = True
     if not covered[tri.vertex_of].all():
         return None
-    loops = boundary_loops(simplices)
-    if len(loops) != 1:
+    edges = np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [2, 0]]])
+    n = int(simplices.max()) + 1
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    boundary = edges[np.bincount(key, minlength=n * n)[key] == 1]  # an edge of one triangle only
+    src = boundary[:, 0]
+    if len(src) == 0 or np.bincount(src, minlength=n).max() > 1:
         return None
-    loop = loops[0]
-    if len(np.unique(loop)) != len(loop):  # a vertex visited twice: two lobes touching at a point
+    nxt = np.full(n, -1, dtype=np.int64)
+    nxt[src] = boundary[:, 1]
+    step = nxt.tolist()
+    start = int(src[0])
+    loop = [start]
+    cur = step[start]
+    while cur != start and len(loop) <= len(src):
+        loop.append(cur)
+        cur = step[cur]
+    if len(loop) != len(src):  # more than one loop
         return None
-    return loop
+    return np.asarray(loop, dtype=np.int64)
 
 
 def alpha_limit(points: np.ndarray) -> float:
@@ -173,26 +232,29 @@ def _alpha_limit(tri: Triangulation) -> float:
     """α_f of a triangulated formation (see :func:`alpha_limit`)."""
     n_tri, n_pts = len(tri.simplices), len(tri.points)
     order = np.argsort(-tri.radii, kind="stable")
-    rank = np.empty(n_tri, dtype=np.int64)
-    rank[order] = np.arange(n_tri)
+    r_sorted = tri.radii[order]
     # Candidate α: dropping the k largest triangles, at k where the radius changes (ties go together).
-    ks = np.array([0] + [k for k in range(1, n_tri) if tri.radii[order[k]] != tri.radii[order[k - 1]]])
-    keep = (rank[None, :] >= ks[:, None]).astype(np.float64)  # (K, T)
-    tri_vert = np.zeros((n_tri, n_pts))
-    np.put_along_axis(tri_vert, tri.simplices, 1.0, axis=1)
-    edges = np.sort(np.concatenate([tri.simplices[:, [0, 1]], tri.simplices[:, [1, 2]], tri.simplices[:, [2, 0]]]), axis=1)
+    ks = np.concatenate([[0], 1 + np.flatnonzero(r_sorted[1:] != r_sorted[:-1])])
+    simp = tri.simplices[order]  # largest circumradius first: candidate k keeps simp[k:]
+    edges = np.sort(np.concatenate([simp[:, [0, 1]], simp[:, [1, 2]], simp[:, [2, 0]]]), axis=1)
     key = edges[:, 0] * n_pts + edges[:, 1]
     uniq, edge_id = np.unique(key, return_inverse=True)
+    rows = np.tile(np.arange(n_tri), 3)
+    tri_vert = np.zeros((n_tri, n_pts))  # 0/1 incidences as floats: exact counts, BLAS products
+    tri_vert[rows, simp.T.ravel()] = 1
     tri_edge = np.zeros((n_tri, len(uniq)))
-    np.add.at(tri_edge, (np.tile(np.arange(n_tri), 3), edge_id.ravel()), 1.0)
+    tri_edge[rows, edge_id.ravel()] = 1  # a triangle's three edges are distinct
     edge_vert = np.zeros((len(uniq), n_pts))
-    np.put_along_axis(edge_vert, np.column_stack([uniq // n_pts, uniq % n_pts]), 1.0, axis=1)
-    # Necessary conditions, for every candidate at once: every point covered, no pinched vertex
-    # (a boundary vertex has exactly 2 boundary edges) and Euler characteristic V - E + F = 1.
-    used_vert = keep @ tri_vert > 0
-    edge_count = keep @ tri_edge
-    boundary_degree = (edge_count == 1) @ edge_vert
-    euler = used_vert.sum(1) - (edge_count > 0).sum(1) + keep.sum(1)
+    edge_vert[np.arange(len(uniq)), uniq // n_pts] = 1
+    edge_vert[np.arange(len(uniq)), uniq % n_pts] = 1
+    # Necessary conditions, for every candidate at once (counts over the kept triangles simp[k:], as
+    # suffix sums): every point covered, no pinched vertex (a boundary vertex has exactly 2 boundary
+    # edges) and Euler characteristic V - E + F = 1.
+    vert_count = np.cumsum(tri_vert[::-1], axis=0)[::-1][ks]
+    edge_count = np.cumsum(tri_edge[::-1], axis=0)[::-1][ks]
+    used_vert = vert_count > 0
+    boundary_degree = (edge_count == 1).astype(np.float64) @ edge_vert
+    euler = used_vert.sum(1) - (edge_count > 0).sum(1) + (n_tri - ks)
     ok = (
         used_vert[:, tri.vertex_of].all(axis=1)
         & ((boundary_degree == 0) | (boundary_degree == 2)).all(axis=1)
@@ -296,10 +358,12 @@ def _convex_hull_rings(points: np.ndarray) -> list[np.ndarray | None]:
     done = ~ok
     for _ in range(m):
         vx, vy = x - x[rows, cur][:, None], y - y[rows, cur][:, None]
-        # the next vertex: the least left turn from the last edge (the pick is checked exactly below)
-        turn = np.mod(np.arctan2(dx[:, None] * vy - dy[:, None] * vx, dx[:, None] * vx + dy[:, None] * vy), 2 * np.pi)
-        turn[rows, cur] = np.inf
-        cand = np.argmin(turn, axis=1)
+        # the next vertex: the least left turn from the last edge, every point being on its left: the
+        # largest cosine to it (the pick is checked exactly below)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = (dx[:, None] * vx + dy[:, None] * vy) / np.sqrt(vx * vx + vy * vy)
+        cos[rows, cur] = -np.inf
+        cand = np.argmax(cos, axis=1)
         qx, qy = vx[rows, cand][:, None], vy[rows, cand][:, None]
         cross = qx * vy - qy * vx  # every other point strictly left of the edge cur -> cand
         cross[rows, cur] = np.inf
@@ -367,11 +431,25 @@ def ordered_rings(points: np.ndarray) -> list[np.ndarray | None]:
     return out
 
 
-def contour_rings(points: np.ndarray, alphas: np.ndarray) -> list[np.ndarray | None]:
-    """:func:`contour_ring` of a population (points (B, M, 2), alphas (B,)) at once: the same rings,
-    each with the same vertices in the same (CCW) order, though a ring may start at another vertex.
-    Ordered formations are checked all together, convex hulls (α = 0) wrapped all together; the rest
-    (and any degenerate hull) take the exact per-formation path."""
+def _exact_contour(tri: Triangulation | None, alpha: float) -> tuple[np.ndarray | None, float | None]:
+    """:func:`contour_ring` of one triangulated formation at ``alpha`` >= 0 and, where it was needed
+    (α split the shape), α_f: (ring, α_f or ``None``)."""
+    if tri is None:
+        return None, 0.0
+    loop = _simple_polygon(tri, kept_triangles(tri, alpha))
+    if loop is not None:
+        return tri.points[loop], None
+    a_f = _alpha_limit(tri)
+    loop = _simple_polygon(tri, kept_triangles(tri, a_f))
+    if loop is None:  # cannot happen (see _contour_loop)
+        return tri.points[boundary_loops(tri.simplices)[0]], a_f
+    return tri.points[loop], a_f
+
+
+def _contour_rings(
+    points: np.ndarray, alphas: np.ndarray
+) -> tuple[list[np.ndarray | None], dict[int, tuple[Triangulation | None, float | None]]]:
+    """:func:`contour_rings`, with the triangulation and α_f of the formations that took the exact path."""
     points = np.asarray(points, dtype=np.float64)
     alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
     out: list[np.ndarray | None] = [None] * len(points)
@@ -385,9 +463,19 @@ def contour_rings(points: np.ndarray, alphas: np.ndarray) -> list[np.ndarray | N
             rest.append(int(i))
         else:
             out[i] = ring
-    for n in rest:
-        out[n] = contour_ring(points[n], float(alphas[n]))
-    return out
+    extras: dict[int, tuple[Triangulation | None, float | None]] = {}
+    for n, tri in zip(rest, triangulate_many([points[n] for n in rest]), strict=True):
+        out[n], a_f = _exact_contour(tri, float(alphas[n]))
+        extras[n] = (tri, a_f)
+    return out, extras
+
+
+def contour_rings(points: np.ndarray, alphas: np.ndarray) -> list[np.ndarray | None]:
+    """:func:`contour_ring` of a population (points (B, M, 2), alphas (B,)) at once: the same rings,
+    each with the same vertices in the same (CCW) order, though a ring may start at another vertex.
+    Ordered formations are checked all together, convex hulls (α = 0) wrapped all together; the rest
+    (and any degenerate hull) take the exact per-formation path."""
+    return _contour_rings(points, alphas)[0]
 
 
 class ContourMemo:
@@ -399,6 +487,7 @@ class ContourMemo:
     def __init__(self) -> None:
         self._rings: dict[bytes, np.ndarray | None] = {}
         self._alpha_f: dict[bytes, float] = {}
+        self._tri: dict[bytes, Triangulation | None] = {}
 
     @staticmethod
     def key(points: np.ndarray, alpha: float) -> bytes:
@@ -410,11 +499,17 @@ class ContourMemo:
         points = np.asarray(points, dtype=np.float64)
         alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
         keys = [self.key(p, a) for p, a in zip(points, alphas, strict=True)]
-        missing = [i for i, k in enumerate(keys) if k not in self._rings]
+        missing = list({k: i for i, k in reversed(list(enumerate(keys))) if k not in self._rings}.values())
         if missing:
-            fresh = contour_rings(points[missing], alphas[missing])
-            for i, ring in zip(missing, fresh, strict=True):
+            fresh, extras = _contour_rings(points[missing], alphas[missing])
+            for n, (i, ring) in enumerate(zip(missing, fresh, strict=True)):
                 self._rings[keys[i]] = ring
+                if n in extras:  # keep what α_f of these points will need
+                    tri, a_f = extras[n]
+                    pkey = keys[i][:-8]
+                    self._tri[pkey] = tri
+                    if a_f is not None:
+                        self._alpha_f[pkey] = a_f
         return [self._rings[k] for k in keys]
 
     def ring(self, points: np.ndarray, alpha: float) -> np.ndarray | None:
@@ -422,8 +517,12 @@ class ContourMemo:
         return self.rings(np.asarray(points)[None], np.array([alpha]))[0]
 
     def alpha_limit(self, points: np.ndarray) -> float:
-        """:func:`alpha_limit` of one formation, from the memo where known."""
+        """:func:`alpha_limit` of one formation, from the memo (or its triangulation) where known."""
         k = np.ascontiguousarray(points, dtype=np.float64).tobytes()
         if k not in self._alpha_f:
-            self._alpha_f[k] = alpha_limit(points)
+            if k in self._tri:
+                tri = self._tri[k]
+                self._alpha_f[k] = 0.0 if tri is None else _alpha_limit(tri)
+            else:
+                self._alpha_f[k] = alpha_limit(points)
         return self._alpha_f[k]

@@ -98,7 +98,7 @@ def clip_objective(
     scorer: Scorer,
     prompt: str,
     rgb: tuple[int, int, int],
-    overlap: bool = True,
+    overlap: bool = False,
     min_gap: float = 0.0,
     drones: int = 30,
     anchor_mask: np.ndarray | None = None,
@@ -119,7 +119,9 @@ def clip_objective(
     The whole population is worked at once: contours (:func:`planner.alpha.contour_rings`), penalties
     and masks as arrays, and only contours not met before are drawn and encoded (``cache``; one is
     made when not given). With ``overlap``, the next chunk's contours and masks are worked out in a
-    thread while the model encodes the current one (torch releases the GIL). The scores are those of
+    thread while the model encodes the current one (torch releases the GIL); off by default: on the
+    2 cores measured, torch's own two threads use both and the thread only slowed the search
+    (``bench/search_profile.py``, docs/scorer.md). The scores are those of
     rendering every formation and encoding it in chunks of the scorer's batch size, bit for bit.
     ``timings``: seconds per stage are added to it ("contours", "penalties", "masks", "encode",
     "similarity").
