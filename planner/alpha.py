@@ -516,6 +516,15 @@ class ContourMemo:
         """The contour of one formation (see :meth:`rings`)."""
         return self.rings(np.asarray(points)[None], np.array([alpha]))[0]
 
+    def alpha_limits(self, points: np.ndarray) -> np.ndarray:
+        """:func:`alpha_limit` of formations (B, M, 2), from the memo (or the triangulations their
+        contours used) where known, the rest triangulated together: (B,) float64."""
+        keys = [np.ascontiguousarray(p, dtype=np.float64).tobytes() for p in points]
+        todo = [n for n, k in enumerate(keys) if k not in self._alpha_f and k not in self._tri]
+        for n, tri in zip(todo, triangulate_many([points[n] for n in todo]), strict=True):
+            self._tri[keys[n]] = tri
+        return np.array([self.alpha_limit(p) for p in points], dtype=np.float64)
+
     def alpha_limit(self, points: np.ndarray) -> float:
         """:func:`alpha_limit` of one formation, from the memo (or its triangulation) where known."""
         k = np.ascontiguousarray(points, dtype=np.float64).tobytes()

@@ -85,6 +85,25 @@ def _resample_same_length(rings: np.ndarray, m: int) -> np.ndarray:
     return out
 
 
+def resample_many(rings: list[np.ndarray | None], m: int) -> list[np.ndarray | None]:
+    """:func:`resample_closed` (default start) of many rings at once (rings of one length together):
+    the same (m, 2) arrays; ``None`` stays ``None``."""
+    out: list[np.ndarray | None] = [None] * len(rings)
+    by_len: dict[int, list[int]] = {}
+    for n, r in enumerate(rings):
+        if r is not None:
+            by_len.setdefault(len(r), []).append(n)
+    for k, members in by_len.items():
+        if k < 2:
+            for n in members:
+                out[n] = resample_closed(rings[n], m)  # type: ignore[arg-type]  # raises as it does
+            continue
+        pts = _resample_same_length(np.stack([np.asarray(rings[n], dtype=np.float64) for n in members]), m)
+        for n, q in zip(members, pts, strict=True):
+            out[n] = q
+    return out
+
+
 def gap_ratios(rings: list[np.ndarray | None], m: int, skip: int = 3) -> np.ndarray:
     """:func:`gap_ratio` of many rings at once (rings of one length computed together): (B,) float64,
     0.0 for ``None``."""

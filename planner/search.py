@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from planner.alpha import ContourMemo, alpha_limit, contour_ring
-from planner.contour import resample_closed
+from planner.contour import resample_closed, resample_many
 from planner.errors import InvalidInput
 from shows.errors import SettingError
 from shows.flags import bounded, flag_name
@@ -200,16 +200,25 @@ def next_population(
     Returns (points (N, M, 2), alphas (N,), b): the first b entries are the kept best, whose
     scores are already known. ``contours``: a memo of outlines and α_f (the same results, sooner).
     """
-    limit = alpha_limit if contours is None else contours.alpha_limit
     order = np.argsort(-scores, kind="stable")[: cfg.n_best]
     best_p, best_a = points[order], alphas[order]
     new_p, new_a = [best_p], [best_a]
-    for f, a in zip(best_p, best_a, strict=True):
+    if contours is not None:  # what the operators read off the best, for all of them at once
+        moved = resample_many(contours.rings(best_p, best_a), cfg.drones)
+        limits = np.array(best_a, dtype=np.float64)
+        limits[best_a >= 0] = contours.alpha_limits(best_p[best_a >= 0])
+    for i, (f, a) in enumerate(zip(best_p, best_a, strict=True)):
         subd = vary_subd(rng, f, cfg.subd_noise)
         one = vary_one(rng, f, cfg.one_variants, cfg.one_noise)
-        contour = vary_contour(rng, f, a, cfg.contour_noise, contours)[None]
+        if contours is None:
+            contour = vary_contour(rng, f, a, cfg.contour_noise)[None]
+            limit = alpha_limit(f) if a >= 0 else a
+        else:  # vary_contour's own steps, the outline resampled above
+            m_i = moved[i]
+            contour = (f.copy() if m_i is None else np.clip(m_i + rng.normal(0.0, cfg.contour_noise, size=m_i.shape), 0.0, 1.0))[None]
+            limit = float(limits[i])
         new_p += [subd, one, contour, f[None]]
-        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([limit(f) if a >= 0 else a])]
+        new_a += [np.full(len(subd) + len(one) + 1, a), np.array([limit])]
     kept_p = np.concatenate(new_p)[: cfg.population]
     kept_a = np.concatenate(new_a)[: cfg.population]
     fresh = cfg.population - len(kept_p)

@@ -17,7 +17,7 @@ from planner.alpha import (
     triangulate,
     triangulate_many,
 )
-from planner.contour import gap_ratio, gap_ratios
+from planner.contour import gap_ratio, gap_ratios, resample_closed, resample_many
 from planner.library import library_formations
 from planner.render import contour_masks, masks_to_images, normalised_mask, normalised_masks, render_polygon
 from planner.search import SearchConfig, initial_pool
@@ -73,6 +73,7 @@ def test_the_memo_returns_the_same_contours_and_alpha_f() -> None:
     again = memo.rings(points[::-1], alphas[::-1])[::-1]
     assert all(a is b for a, b in zip(first, again, strict=True))  # from the memo, not worked out again
     assert all(memo.alpha_limit(p) == alpha_limit(p) for p in points[:80])
+    assert np.array_equal(ContourMemo().alpha_limits(points[:120]), [alpha_limit(p) for p in points[:120]])
 
 
 def test_gap_ratios_and_masks_match_the_single_ones() -> None:
@@ -83,6 +84,9 @@ def test_gap_ratios_and_masks_match_the_single_ones() -> None:
     for m in (30, 8, 6):
         ref = np.array([gap_ratio(r, m) if r is not None else 0.0 for r in rings])
         assert np.array_equal(gap_ratios(rings, m), ref)
+        moved = resample_many(rings, m)
+        assert all((q is None) == (r is None) for q, r in zip(moved, rings, strict=True))
+        assert all(np.array_equal(q, resample_closed(r, m)) for q, r in zip(moved, rings, strict=True) if r is not None)
     white = np.full((64, 64, 3), 255, np.uint8)
     ref_img = np.stack([render_polygon(r, (0, 128, 255), 64) if r is not None else white for r in rings])
     assert np.array_equal(masks_to_images(contour_masks(rings, 64), (0, 128, 255)), ref_img)
