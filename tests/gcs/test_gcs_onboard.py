@@ -253,3 +253,27 @@ def test_abort_flies_the_airborne_in_guided_and_holds_the_rest() -> None:
     rig.put(rig.states[0], 5.0, armed=True, landed=LandedState.IN_AIR, mode=COPTER_MODES["GUIDED"])
     rig.step(t + 0.5)
     assert rig.roles.role[0] == Role.ABORT
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def test_fly_help_shows_the_mode_and_every_onboard_default(capsys) -> None:
+    from clipswarm.cli import main
+
+    assert main(["fly", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "--mode {stream,onboard}" in out and "(default: stream)" in out
+    for flag, default in (("--onboard-countdown-s", 20.0), ("--onboard-status-hz", 2.0), ("--onboard-late-start-s", 7.0),
+                          ("--ftp-reply-timeout-s", 0.3)):
+        assert flag in out
+        after = out.split(flag + " ", 2)[-1]
+        assert f"(default: {default})" in after.split("--", 1)[0], flag
+
+
+def test_fly_refuses_an_unknown_mode(tmp_path, capsys) -> None:
+    from clipswarm.cli import main
+    from shows.io import write_show
+
+    show = tmp_path / "s.json"
+    write_show(line_show(2), show)
+    assert main(["fly", str(show), "--fleet", "udpout:127.0.0.1:14550+2", "--mode", "both"]) == 2
+    assert "invalid choice: 'both'" in capsys.readouterr().err
