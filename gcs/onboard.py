@@ -38,6 +38,7 @@ from gcs.ftp import FtpConfig, UploadResult, upload_fleet
 from gcs.links import Fleet, VehicleState
 from gcs.roles import DISARM, Roles
 from shows.model import Show
+from shows.skybrush import orientation_deg
 
 #: MAV_RESULT values that mean "this firmware does not know USER_2": fall back to parameters
 _UNSUPPORTED = (mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_DENIED)
@@ -55,11 +56,6 @@ def show_origin_lat_lon(fleet: Fleet, frame: FrameMap) -> tuple[float, float]:
     lat = lat0 + math.degrees(float(n) / EARTH_RADIUS_M)
     lon = lon0 + math.degrees(float(e) / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
     return lat, lon
-
-
-def orientation_deg(heading_deg: float) -> float:
-    """Skybrush's orientation (the bearing of the show's X axis, ours points right of the audience)."""
-    return round((heading_deg + 90.0) % 360.0, 3)
 
 
 def vehicle_unix_s(st: VehicleState, speedup: float, now_wall_s: float, extrapolate_s: float = 0.5) -> float | None:
@@ -223,7 +219,7 @@ class OnboardFlight(Flight):
 
     def _send_start(self, i: int, auth: sp.Authorization) -> None:
         link = self.fleet.links[i]
-        now = self._vehicle_unix_now()
+        now = (self.start_unix_s or 0.0) + self.t  # the show clock says it (never raises mid-show)
         link.data16(sp.CUSTOM_PACKET_TYPE, sp.start_config(self.start_unix_s if auth else None, auth, now))
         self._last_sent[i] = self.t
 
@@ -276,7 +272,7 @@ class OnboardFlight(Flight):
 
     def _configure_origin(self) -> None:
         lat, lon = show_origin_lat_lon(self.fleet, self.frame)
-        orient = orientation_deg(self.frame.heading_deg)
+        orient = orientation_deg(self.show.frame)  # the .skyb's frame: X right of the audience
         params, xyz = sp.origin_command(lat, lon, orient, None)
         self.onboard_report["origin"] = {"lat_deg": round(lat, 7), "lon_deg": round(lon, 7), "orientation_deg": orient}
         results = self._all_or_abort("show origin (USER_2)", [(link.sysid, mavlink.MAV_CMD_USER_2, params, xyz)
@@ -305,7 +301,7 @@ class OnboardFlight(Flight):
                 f"status says show {'loaded' if s.has_show else 'not loaded'}, origin "
                 f"{'set' if s.has_origin else 'not set'}, orientation {'set' if s.has_orientation else 'not set'}")
             raise FlightAborted(f"{len(bad)} vehicle(s) not ready to fly onboard after {self.onb.load_timeout_s:g} s: "
-                                f"sysid {bad[0] + 1}: {said}")
+                                f"sysid {self.roles.sysid(bad[0])}: {said}")
 
     def _vehicle_unix_now(self) -> float:
         """UTC now as the fleet's clocks say (median); the wall clock when flying on it."""

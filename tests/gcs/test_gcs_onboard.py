@@ -14,7 +14,7 @@ from gcs.autopilot import show_needs
 from gcs.flightdata import FlightConfig, OnboardConfig, Role
 from gcs.frames import FrameMap, latlon_to_ne_m, ne_to_show_xy
 from gcs.links import COPTER_MODES, LandedState, VehicleState
-from gcs.onboard import OnboardRoles, orientation_deg, show_origin_lat_lon, vehicle_unix_s
+from gcs.onboard import OnboardRoles, show_origin_lat_lon, vehicle_unix_s
 from gcs.plan import timeline
 from tests.gcs.showkit import line_show
 from tests.gcs.test_gcs_roles import WALL_S, Sent
@@ -112,7 +112,6 @@ def test_show_origin_from_the_preflight_frame() -> None:
     lat, lon = show_origin_lat_lon(_Fleet(), frame)  # type: ignore[arg-type]
     ne = latlon_to_ne_m(lat, lon, np.array([-35.36]), np.array([149.16]))
     assert ne_to_show_xy(ne, heading)[0] == pytest.approx([12.0, -7.0], abs=1e-3)
-    assert orientation_deg(0.0) == 90.0 and orientation_deg(300.0) == 30.0
 
 
 def test_vehicle_time_follows_its_boot_clock() -> None:
