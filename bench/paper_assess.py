@@ -42,7 +42,6 @@ def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]
 
     pts = np.random.default_rng(0).uniform(size=(batch, 30, 2))
     alphas = np.zeros(batch)
-    objective = clip_objective(scorer, "A red apple shape", (255, 0, 0))
     imgs = render_formations(pts, alphas, (255, 0, 0), scorer.image_size)
     scorer.encode_images(imgs[: min(batch, 8)])  # warm-up
     bare, pipe = [], []
@@ -50,6 +49,7 @@ def pipeline_vs_bare(scorer, batch: int, rounds: int = 5) -> tuple[float, float]
         t = time.perf_counter()
         scorer.encode_images(imgs)
         bare.append(batch / (time.perf_counter() - t))
+        objective = clip_objective(scorer, "A red apple shape", (255, 0, 0))  # a fresh cache: every image drawn and encoded
         t = time.perf_counter()
         objective(pts, alphas)
         pipe.append(batch / (time.perf_counter() - t))
