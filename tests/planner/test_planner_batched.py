@@ -128,3 +128,30 @@ def test_cached_scores_equal_scoring_every_formation(embedded) -> None:
             imgs = np.stack([render_polygon(contour_ring(p, 0.0), (255, 0, 0), embedded.image_size) for p in points[i:j]])
             want.append((embedded.encode_images(imgs) @ text).astype(np.float64))
         assert np.array_equal(got, np.concatenate(want))
+
+
+def test_the_shipped_library_formations_are_the_computed_ones() -> None:
+    from planner.library import LIBRARY_PATH, compute_formations, load_library, stored_formations_path
+
+    assert stored_formations_path(LIBRARY_PATH).is_file()
+    outlines, _ = load_library()
+    for ordered in (True, False):
+        stored = library_formations(30, ordered=ordered)
+        computed = compute_formations(outlines, 30, ordered)
+        assert np.array_equal(stored[0], computed[0]) and np.array_equal(stored[1], computed[1])
+
+
+def test_stored_formations_of_another_library_are_not_used(tmp_path) -> None:
+    from planner.library import compute_formations, load_library, save_library, save_stored_formations
+
+    outlines, words = load_library()
+    lib = tmp_path / "lib.npz"
+    save_library(outlines[:40], list(words[:40]), lib)
+    save_stored_formations(lib, drones=(12,))
+    got = library_formations(12, lib, ordered=True)
+    want = compute_formations(load_library(lib)[0], 12, True)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    save_library(outlines[1:41], list(words[1:41]), lib)  # rebuilt: the stored file is stale
+    got = library_formations(12, lib, ordered=True)
+    want = compute_formations(load_library(lib)[0], 12, True)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
