@@ -95,6 +95,9 @@ class OrcaCorrector:
         over = speed > cfg.max_speed_m_s
         pref[over] *= (cfg.max_speed_m_s / speed[over])[:, None]
         pref[obstacle] = live_vel_m_s[obstacle]
+        if not cooperative.any():
+            # nobody to steer (onboard mode: no vehicle aborting): what the step would answer, without it
+            return Correction(pref, pref.copy(), np.zeros(n, dtype=bool))
         age = np.zeros(n) if age_s is None else np.asarray(age_s, dtype=np.float64)
         r0 = cfg.radius_m * cfg.radius_pad
         sim = self.sim

@@ -95,7 +95,8 @@ def gps_week_s_to_unix(week: int, tow_s: float) -> float:
 
 def start_config(start_unix_s: float | None, auth: Authorization, now_unix_s: float,
                  keep_start: bool = False) -> bytes:
-    """The 16 DATA16 bytes (type 0x5C) that set the start time and the authorisation.
+    """The DATA16 payload (type 0x5C; 12 bytes, the ``len`` skybrush-server sends) that sets the start
+    time and the authorisation.
 
     ``start_unix_s`` None clears the start; ``keep_start`` leaves the drone's start time alone and
     sets only the authorisation. The start goes as whole GPS seconds of the week (what the firmware
@@ -112,8 +113,7 @@ def start_config(start_unix_s: float | None, auth: Authorization, now_unix_s: fl
         tow, msec = int(round(tow_s)) % SECONDS_PER_WEEK, whole_ms % 1000
         countdown_ms = max(-SECONDS_PER_WEEK * 1000, min(SECONDS_PER_WEEK * 1000,
                                                        int(round((start_unix_s - now_unix_s) * 1000.0))))
-    body = bytes([START_CONFIG]) + struct.pack("<iBiH", tow, int(auth), countdown_ms, msec)
-    return body + bytes(16 - len(body))
+    return bytes([START_CONFIG]) + struct.pack("<iBiH", tow, int(auth), countdown_ms, msec)
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ def test_gps_time_of_week() -> None:
 def test_start_config_as_the_firmware_reads_it() -> None:
     now = 1704067200.0
     data = sp.start_config(now + 12.5, sp.Authorization.LIVE, now)
-    assert len(data) == 16 and data[0] == sp.START_CONFIG
+    assert len(data) == 12 and data[0] == sp.START_CONFIG
     # the firmware's start_config_t: int32 start (GPS s of week), int8 authorisation, int32 countdown (ms)
     start, auth, countdown = struct.unpack_from("<iBi", data, 1)
     assert (start, auth, countdown) == (86418 + 12, 1, 12500)
