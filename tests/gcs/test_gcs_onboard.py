@@ -276,3 +276,53 @@ def test_fly_refuses_an_unknown_mode(tmp_path, capsys) -> None:
     write_show(line_show(2), show)
     assert main(["fly", str(show), "--fleet", "udpout:127.0.0.1:14550+2", "--mode", "both"]) == 2
     assert "invalid choice: 'both'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------- start
+class _FakeLink:
+    def __init__(self, sysid: int) -> None:
+        self.sysid, self.state, self.sent = sysid, VehicleState(sysid), []
+
+    def data16(self, kind: int, payload: bytes) -> None:
+        self.sent.append((kind, bytes(payload)))
+
+
+class _FakeFleet(Sent):
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self.links = [_FakeLink(i + 1) for i in range(n)]
+
+
+def test_the_start_is_resent_until_confirmed_and_an_unconfirmed_vehicle_is_held() -> None:
+    from gcs.onboard import OnboardFlight
+
+    show = line_show(2)
+    fleet = _FakeFleet(2)
+    cfg = FlightConfig(mode="onboard", onboard=OnboardConfig(resend_s=1.0, confirm_by_s=9.0))
+    f = OnboardFlight(fleet, show, FrameMap(np.zeros((2, 3))), cfg, payloads=[b"", b""])  # type: ignore[arg-type]
+    f.start_unix_s = 1704067200.0 + 20.0  # GPS TOW 86438
+    lift = float(f.tl.liftoff_s[1])
+    f.t = -20.0
+    f._confirm_start()
+    assert [len(link.sent) for link in fleet.links] == [1, 1]
+    start = struct.unpack_from("<iB", fleet.links[0].sent[0][1], 1)
+    assert fleet.links[0].sent[0][0] == sp.CUSTOM_PACKET_TYPE and start == (86438, 1)
+    # vehicle 1 confirms; vehicle 2 does not answer: only vehicle 2 is sent it again, once a second
+    fleet.links[0].state.show_status = firmware_status(86438, 0, 0xF4, 2, 3, 12, 1, False, -19)
+    fleet.links[0].state.show_status_wall_s = 1.0
+    f.t = -19.5
+    f._confirm_start()
+    assert [len(link.sent) for link in fleet.links] == [1, 1]
+    f.t = -18.9
+    f._confirm_start()
+    assert [len(link.sent) for link in fleet.links] == [1, 2] and f.confirmed.tolist() == [True, False]
+    # 9 s before its takeoff: held on the ground, its authorisation revoked
+    f.t = lift - 9.0 + 0.01
+    f._confirm_start()
+    assert f.role[1] == Role.OUT and f.roles.missed.tolist() == [False, True]  # type: ignore[attr-defined]
+    assert struct.unpack_from("<iB", fleet.links[1].sent[-1][1], 1) == (-0x80000000, 0)
+    assert (2, "disarm") in fleet.take()
+    text = [e.text for e in f.record.events if e.kind == "missed_start"][0]
+    assert text.startswith("start time (TOW 86438 s) and authorisation not confirmed 9 s before its takeoff "
+                           "(no show status heard): held on the ground")
+    assert f.report_extra()["missed_start"] == [2]
