@@ -83,13 +83,13 @@ class Ours:
 class Fork:
     """The fork's SITL binary in a temporary folder holding collmot/show.skyb, sending to ``port``."""
 
-    def __init__(self, binary: Path, port: int, data: bytes) -> None:
+    def __init__(self, binary: Path, port: int, data: bytes, defaults: Path | None = None) -> None:
         self.tmp = tempfile.TemporaryDirectory(prefix="sbfw-")
         wd = Path(self.tmp.name)
         (wd / "collmot").mkdir()
         (wd / "collmot" / "show.skyb").write_bytes(data)
-        defaults = next((p / "Tools/autotest/default_params/copter.parm" for p in binary.resolve().parents
-                         if (p / "Tools/autotest/default_params/copter.parm").is_file()), None)
+        defaults = defaults or next((p / "Tools/autotest/default_params/copter.parm" for p in binary.resolve().parents
+                                     if (p / "Tools/autotest/default_params/copter.parm").is_file()), None)
         cmd = [str(binary), "--model", "quad", "--speedup", "1", "-I", "0", "--sysid", "1", "-w",
                "--home", ",".join(str(x) for x in HOME), "--serial0", f"udpclient:127.0.0.1:{port}"]
         if defaults is not None:
@@ -169,8 +169,9 @@ def fly(kind: str, probe: Probe, show_s: float, steps: list, traj: Any) -> dict:
                            home.latitude, home.longitude, -32768000)
     probe.pump(1.5)
     acks = (probe.ack(mavlink.MAV_CMD_USER_1), probe.ack(mavlink.MAV_CMD_USER_2))
-    st_time = probe.last("SYSTEM_TIME")
-    offset = st_time.time_unix_usec / 1e6 - time.time()  # the vehicle's GPS clock minus ours
+    # the vehicle's GPS clock minus ours, from the latest SYSTEM_TIME and when it arrived
+    offsets = [m.time_unix_usec / 1e6 - t for t, m in probe.of("SYSTEM_TIME")[-5:]]
+    offset = max(offsets)  # the least delayed
     gps = time.time() + offset - 315964800 + 18
     tow = int(math.ceil(gps % 604800)) + 15
     start_unix = (gps // 604800) * 604800 + tow + 315964800 - 18  # in the vehicle's clock
@@ -187,7 +188,7 @@ def fly(kind: str, probe: Probe, show_s: float, steps: list, traj: Any) -> dict:
     armed = next((rel(t) for t, h in hb if h.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), None)
     disarmed = next((rel(t) for t, h in hb if rel(t) > 5 and not h.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED), None)
     gpi = probe.of("GLOBAL_POSITION_INT")
-    liftoff = next((rel(t) for t, g in gpi if g.relative_alt > 300 and rel(t) > -10), None)
+    liftoff = next((rel(t) for t, g in gpi if armed is not None and rel(t) > armed and g.relative_alt > 300), None)
     status = [(rel(t), bytes(d.data[:d.len]).ljust(14, b"\0")) for t, d in probe.of("DATA16") if d.type == 0x5B]
     stages: dict[str, float] = {}
     wait_bytes = ""
@@ -203,13 +204,14 @@ def fly(kind: str, probe: Probe, show_s: float, steps: list, traj: Any) -> dict:
     for t_prog, c in steps[1:]:
         want = rgb565(((c[0] >> 3) << 11) | ((c[1] >> 2) << 5) | (c[2] >> 3))
         changes[f"{t_prog:g}"] = next((round(t - t_prog, 2) for t, got, _ in colours if got == want and t > t_prog - 1), None)
-    err = []
+    err, err_xy = [], []
     for t, g in gpi:
         tt = rel(t)
         if stages.get("performing") is not None and stages["performing"] < tt < (stages.get("landing") or 1e9):
             n, e = latlon_to_ne(home.latitude / 1e7, home.longitude / 1e7, g.lat / 1e7, g.lon / 1e7)
             x, y, z = (c / 1000.0 for c in traj.position_mm(tt))
             err.append(math.dist((n, e, g.relative_alt / 1000.0), (x, -y, z)))
+            err_xy.append(math.hypot(n - x, e + y))
     texts = [mm.text for _, mm in probe.of("STATUSTEXT")]
     return {
         "firmware": kind, "ready_after_boot_s": round(ready_s, 1), "user1_user2_acks": acks,
@@ -219,7 +221,20 @@ def fly(kind: str, probe: Probe, show_s: float, steps: list, traj: Any) -> dict:
         "status_bytes_waiting": wait_bytes, "light_change_late_s": changes,
         "tracking_rms_m": round(math.sqrt(sum(x * x for x in err) / len(err)), 3) if err else None,
         "tracking_max_m": round(max(err), 3) if err else None,
+        # the fork's reported altitude drifts on the ground before its takeoff (see docs/sitl.md): horizontal
+        "horizontal_rms_m": round(math.sqrt(sum(x * x for x in err_xy) / len(err_xy)), 3) if err_xy else None,
+        "horizontal_max_m": round(max(err_xy), 3) if err_xy else None,
+        "relative_alt_at_takeoff_m": next((g.relative_alt / 1000.0 for t, g in gpi
+                                           if stages.get("takeoff") is not None and rel(t) >= stages["takeoff"]), None),
+        "relative_alt_landed_m": gpi[-1][1].relative_alt / 1000.0 if gpi else None,
         "texts": [t for t in texts if "show" in t.lower() or "arm" in t.lower() or "land" in t.lower()][:12],
+        "series": {
+            "status": [(round(t, 3), struct.unpack_from("<h", raw, 10)[0], raw[7] & 15, rgb565(struct.unpack_from("<H", raw, 4)[0]))
+                       for t, raw in status if t > -12],
+            "relative_alt_m": [(round(rel(t), 2), g.relative_alt / 1000.0) for t, g in gpi if rel(t) > -12],
+            "armed": [(round(rel(t), 2), bool(h.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)) for t, h in hb if rel(t) > -12],
+            "gps_offset_s": offset,
+        },
     }
 
 
@@ -227,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run ours, then the fork; print both."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--arducopter", type=Path, help="the fork's SITL binary (build/sitl/bin/arducopter); none: ours only")
+    p.add_argument("--defaults", type=Path, help="copter.parm (default: Tools/autotest/default_params/ above the binary)")
+    p.add_argument("--only", choices=("ours", "fork"), help="run one of the two")
     p.add_argument("--port", type=int, default=14770)
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
@@ -235,16 +252,17 @@ def main(argv: list[str] | None = None) -> int:
     assert traj is not None
     results = []
     for kind in ("ours", "fork"):
-        if kind == "fork" and args.arducopter is None:
+        if kind == "fork" and args.arducopter is None or args.only not in (None, kind):
             continue
         probe = Probe(args.port)
-        target: Ours | Fork = Ours(args.port, data) if kind == "ours" else Fork(args.arducopter, args.port, data)
+        target: Ours | Fork = (Ours(args.port, data) if kind == "ours"
+                               else Fork(args.arducopter, args.port, data, args.defaults))
         try:
             results.append(fly(kind, probe, traj.duration_s, steps, traj))
         finally:
             target.close()
             probe.m.close()
-        print(json.dumps(results[-1]), flush=True)
+        print(json.dumps({k: v for k, v in results[-1].items() if k != "series"}), flush=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0

@@ -139,6 +139,10 @@ class VehicleConfig:
     #: 2.1 s + the climb to 0.3 m, measured by bench/ardupilot_compare.py; ArduPilot spools its motors, then
     #: ramps the throttle until it leaves the ground; not a parameter of ArduPilot's)
     takeoff_spool_s: float = 2.1
+    #: the same for a drone show's takeoff, whose motors have idled since 8 s before it (Skybrush's fork SITL,
+    #: bench/sitl_show_vs_fork.py: it leaves the ground about 0.4 s after its takeoff time; the fork's
+    #: takeoff-time formula assumes MOT_SPOOL_TIME, 0.5 s; not a parameter)
+    show_takeoff_spool_s: float = 0.5
     land_speed_m_s: float = 0.5
     #: descend at max_speed_down_m_s above this height, at land_speed_m_s below it
     land_slow_alt_m: float = 10.0

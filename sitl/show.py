@@ -754,7 +754,7 @@ class DroneShow:
         self._set_stage(Stage.TAKEOFF)
         if self._armed_yaw_rad is None:
             self._armed_yaw_rad = v.dyn.state.yaw_rad
-        v.start_takeoff(-v.est_pos_ned_m()[2] + float(self.p.takeoff_alt_m))
+        v.start_takeoff(-v.est_pos_ned_m()[2] + float(self.p.takeoff_alt_m), v.cfg.show_takeoff_spool_s)
 
     def _takeoff_run(self) -> None:
         v = self.v
@@ -897,7 +897,7 @@ class DroneShow:
             flags |= 1 << 0
         flags2 = (self.preflight & 0xF0) | (int(self.stage) & 0x0F)
         gps_health = 3 | (12 << 3)  # 3D fix, 12 satellites (what GPS_RAW_INT says)
-        flags3 = (int(self.authorization()) & 0x03) << 2  # boot count 0
+        flags3 = 1 | (int(self.authorization()) & 0x03) << 2  # boot count 1 (STAT_BOOTCNT of a first boot)
         if not self.at_expected_position():
             flags3 |= 1 << 7
         elapsed = self.elapsed_s()

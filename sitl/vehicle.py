@@ -92,6 +92,8 @@ class Vehicle:
         self.gcs_failsafe = False
         #: vehicle time of the takeoff ACK (spool-up runs from there)
         self.takeoff_start_s = 0.0
+        #: the spool-up of the takeoff under way, s
+        self._spool_s = cfg.takeoff_spool_s
         self.time_s = 0.0
         self.mode = Mode.STABILIZE
         self.phase = Phase.ON_GROUND
@@ -316,9 +318,11 @@ class Vehicle:
         self.start_takeoff(self.takeoff_alt_m)
         return True, ""
 
-    def start_takeoff(self, alt_m: float) -> None:
-        """Begin a takeoff to ``alt_m`` above the local frame's zero: spool-up, then the climb."""
+    def start_takeoff(self, alt_m: float, spool_s: float | None = None) -> None:
+        """Begin a takeoff to ``alt_m`` above the local frame's zero: spool-up (``spool_s``, default
+        takeoff_spool_s), then the climb."""
         self.takeoff_alt_m = alt_m
+        self._spool_s = self.cfg.takeoff_spool_s if spool_s is None else spool_s
         pos = self.est_pos_ned_m()
         # spool-up first: the target stays on the ground for takeoff_spool_s (ArduPilot: motors spool
         # up, then the throttle ramps until it leaves the ground, about 3 s after the ACK)
@@ -353,7 +357,7 @@ class Vehicle:
 
     def spooling(self) -> bool:
         """Taking off but still spooling up on the ground."""
-        return self.phase == Phase.TAKEOFF and self.time_s - self.takeoff_start_s < self.cfg.takeoff_spool_s
+        return self.phase == Phase.TAKEOFF and self.time_s - self.takeoff_start_s < self._spool_s
 
     def set_led(self, rgb: tuple[int, int, int]) -> bool:
         """LED_CONTROL with custom_len 3: solid colour (only with NTF_LED_OVERRIDE)."""
