@@ -35,6 +35,7 @@ class ShowClock:
         self._veh0: float | None = None
         self._last = -np.inf
         self._offsets: np.ndarray | None = None
+        self._last_vehicle_s: float | None = None
 
     def vehicle_time_s(self) -> float | None:
         """Median of the vehicles' clocks, each extrapolated by at most ``extrapolate_s`` since last heard."""
@@ -70,7 +71,12 @@ class ShowClock:
             return wall_age
         v = self.vehicle_time_s()
         if v is None:
-            return wall_age
+            # nobody heard: the fleet's time (and the show clock) stands still, and so do the ages; a
+            # fleet that stays silent is the stall timeout's (not every link lost at once)
+            v = self._last_vehicle_s
+            if v is None:
+                return wall_age
+        self._last_vehicle_s = v
         own = np.array([st.boot_time_s if st.boot_time_s is not None else -np.inf for st in states])
         return np.maximum(v - (own - self._offsets), 0.0)
 

@@ -203,3 +203,5 @@ def test_vehicle_clock_follows_the_fleet_and_freezes_when_it_stalls() -> None:
         wall[0] = 130.0  # nobody heard for 29 s of wall time: the show does not jump ahead
         t = clock.now()
         assert t < 3.0
+        # ... and the ages stand still with it: a stalled fleet is not every link lost at once
+        assert clock.ages_s() == pytest.approx(ages)
