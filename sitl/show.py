@@ -301,7 +301,9 @@ class DroneShow:
             return UNSUPPORTED
         if cmd == MAV_CMD_USER_2:
             if param1 == 0:
-                return ACCEPTED if self.configure_origin(x, y, int(z), param4) else FAILED
+                # static_cast<int32_t>(z): NaN and out-of-range floats come out as INT32_MIN on x86
+                amsl = int(z) if math.isfinite(z) and -2**31 <= z < 2**31 else -2**31
+                return ACCEPTED if self.configure_origin(x, y, amsl, param4) else FAILED
             return UNSUPPORTED
         return UNSUPPORTED
 

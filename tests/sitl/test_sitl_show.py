@@ -409,3 +409,42 @@ def test_mode_127_again_mid_show_changes_nothing(rig: Rig):
     g.command(mavlink.MAV_CMD_NAV_LAND)  # the operator's abort: LAND leaves the show
     rig.fly(0.5)
     assert v.mode == 9 and v.show.stage.name == "OFF" and v.phase.name == "LANDING"
+
+
+def test_random_show_packets_never_break_the_vehicle(rig: Rig):
+    """DATA16/32 of both types with random bodies, USER_1/USER_2 with random (also NaN, huge) parameters, and
+    LED_CONTROL 42/42 of every length: each is handled without an exception (none counted as malformed),
+    and the vehicle goes on answering."""
+    import random
+
+    rng = random.Random(7)
+    g, v = rig.gcs, rig.v
+    ep = rig.world.endpoints[1]
+    floats = [0.0, 1.0, -1.0, float("nan"), float("inf"), 1e30, -1e30, 2.0, 90.0, 400.0]
+    for _ in range(300):
+        kind = rng.randrange(4)
+        if kind == 0:
+            body = bytes(rng.randrange(256) for _ in range(rng.randrange(17)))
+            g.mav.data16_send(rng.choice((0x5C, 0x5B, 0)), rng.randrange(256), body.ljust(16, b"\0"))
+        elif kind == 1:
+            body = bytes([1]) + bytes(rng.randrange(256) for _ in range(rng.randrange(31)))
+            g.mav.data32_send(0x5C, len(body), body.ljust(32, b"\0"))
+        elif kind == 2:
+            cmd = rng.choice((mavlink.MAV_CMD_USER_1, mavlink.MAV_CMD_USER_2))
+            p = [rng.choice(floats) for _ in range(7)]
+            if rng.random() < 0.5:
+                g.mav.command_long_send(1, 1, cmd, 0, *p)
+            else:
+                g.mav.command_int_send(1, 1, 0, cmd, 0, 0, p[0], p[1], p[2], p[3], rng.randrange(-2**31, 2**31),
+                                       rng.randrange(-2**31, 2**31), p[6])
+        else:
+            n = rng.randrange(25)
+            g.mav.led_control_send(1, 1, 42, 42, n, bytes(rng.randrange(256) for _ in range(24)))
+        if rng.random() < 0.2:
+            rig.fly(0.02)
+    rig.fly(1.0)
+    assert ep.counters.bad == 0 and rig.world.failed == {}
+    assert not v.armed and not v.is_flying()
+    n = len(g.of_type("HEARTBEAT"))
+    rig.fly(1.2)
+    assert len(g.of_type("HEARTBEAT")) > n
