@@ -448,3 +448,21 @@ def test_random_show_packets_never_break_the_vehicle(rig: Rig):
     n = len(g.of_type("HEARTBEAT"))
     rig.fly(1.2)
     assert len(g.of_type("HEARTBEAT")) > n
+
+
+@pytest.mark.parametrize("action, stage", [(0, "LOITER"), (2, "RTL"), (3, "LANDING")])
+def test_post_action_at_the_end_of_the_show(rig: Rig, action: int, stage: str):
+    data, _ = sf.gentle_show()
+    param_set(rig.gcs, "SHOW_POST_ACTION", action)
+    rig.upload_and_configure(data, (0.0, 0.0), 0.0)
+    v = rig.v
+    start_unix = rig.start_in(10)
+    rig.fly(start_unix + 25.5 - rig.unix_s())  # the landing time is 24.5 s (2.5 m of the final descent left)
+    assert v.show.stage.name == stage and v.is_flying()  # 3: the show does not end over its takeoff point
+    if action == 2:
+        rig.fly(60.0)
+        assert v.show.stage.name == "LANDED" and not v.armed
+        assert math.hypot(*v.true_pos_ned_m()[:2]) < 1.0  # RTL brought it home
+    if action == 0:
+        rig.fly(5.0)
+        assert v.show.stage.name == "LOITER" and v.is_flying() and v.led_rgb == (255, 255, 255)
