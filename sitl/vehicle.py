@@ -204,10 +204,10 @@ class Vehicle:
             mode = Mode(mode_number)
         except ValueError:
             return False, f"mode {mode_number} not supported"
+        if mode == self.mode:
+            return True, ""  # as ArduPilot's Copter::set_mode: the same mode again changes nothing (targets kept)
         if mode == Mode.STABILIZE and self.is_flying():
             return False, "STABILIZE is not flown by this SITL"
-        if mode == Mode.DRONE_SHOW and self.mode == Mode.DRONE_SHOW:
-            return True, ""  # as ArduPilot's set_mode: the same mode again changes nothing (the show goes on)
         if mode in (Mode.RTL, Mode.LAND) and not self.is_flying():
             if self.mode == Mode.DRONE_SHOW:
                 self.show.exit()

@@ -146,6 +146,21 @@ def test_a_repeated_takeoff_is_accepted_while_spooling_and_refused_once_off_the_
     assert gcs.acks(mavlink.MAV_CMD_NAV_TAKEOFF)[-1] == mavlink.MAV_RESULT_FAILED
 
 
+def test_guided_again_while_guided_keeps_the_target(one):
+    """ArduPilot's Copter::set_mode returns at once for the mode it is in: a GCS resending GUIDED must
+    not reset the target to where the vehicle happens to be (a wobble mid-show)."""
+    world, gcs = one
+    v = world.vehicles[1]
+    airborne(world, gcs, alt_m=5.0)
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POS_ONLY,
+                                               8.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    fly(world, gcs, 1.0)
+    assert 0.5 < v.est_pos_ned_m()[0] < 7.0  # on its way
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+    fly(world, gcs, 8.0)
+    assert abs(v.est_pos_ned_m()[0] - 8.0) < 0.3  # still flew to the setpoint's x
+
+
 def test_lockstep_world_is_deterministic(world_factory, make_gcs):
     """Same commands, same steps -> bit-identical flights (wind and Dryden turbulence included)."""
     import dataclasses
