@@ -218,6 +218,49 @@ def _simple_polygon(tri: Triangulation, simplices: np.ndarray) -> np.ndarray | N
     return np.asarray(loop, dtype=np.int64)
 
 
+def _simple_polygons(tris: list[Triangulation], kept: list[np.ndarray]) -> list[np.ndarray | None]:
+    """:func:`_simple_polygon` of many triangulations (each with its kept simplices) at once: the
+    same loops (same start, same order), the counting done for all of them together."""
+    out: list[np.ndarray | None] = [None] * len(tris)
+    todo = [n for n in range(len(tris)) if len(kept[n])]
+    if not todo:
+        return out
+    sizes = np.array([len(tris[n].points) for n in todo])
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    width = int(sizes.max())
+    simp = np.concatenate([kept[n] + offsets[f] for f, n in enumerate(todo)])
+    owner = np.repeat(np.arange(len(todo)), [len(kept[n]) for n in todo])
+    covered = np.zeros(offsets[-1], dtype=bool)
+    covered[simp.ravel()] = True
+    vertex_of = np.concatenate([tris[n].vertex_of + offsets[f] for f, n in enumerate(todo)])
+    lost = np.bincount(np.repeat(np.arange(len(todo)), sizes)[~covered[vertex_of]], minlength=len(todo)) > 0
+    edges = np.concatenate([simp[:, [0, 1]], simp[:, [1, 2]], simp[:, [2, 0]]])
+    edge_owner = np.tile(owner, 3)
+    local = edges - offsets[edge_owner][:, None]
+    key = (edge_owner * width + np.minimum(local[:, 0], local[:, 1])) * width + np.maximum(local[:, 0], local[:, 1])
+    single = np.bincount(key, minlength=len(todo) * width * width)[key] == 1  # an edge of one triangle only
+    src, dst, b_owner = edges[single, 0], edges[single, 1], edge_owner[single]
+    pinched = np.bincount(b_owner[np.bincount(src, minlength=offsets[-1])[src] > 1], minlength=len(todo)) > 0
+    count = np.bincount(b_owner, minlength=len(todo))
+    nxt = np.full(offsets[-1], -1, dtype=np.int64)
+    nxt[src] = dst
+    step = nxt.tolist()
+    firsts, first_at = np.unique(b_owner, return_index=True)  # each formation's first boundary edge
+    start_of = dict(zip(firsts.tolist(), src[first_at].tolist(), strict=True))
+    for f, n in enumerate(todo):
+        if lost[f] or pinched[f] or count[f] == 0:
+            continue
+        start = start_of[f]
+        loop = [start]
+        cur = step[start]
+        while cur != start and len(loop) <= count[f]:
+            loop.append(cur)
+            cur = step[cur]
+        if len(loop) == count[f]:
+            out[n] = np.asarray(loop, dtype=np.int64) - offsets[f]
+    return out
+
+
 def alpha_limit(points: np.ndarray) -> float:
     """α_f of a formation (M, 2): the largest α whose α-shape is one simple polygon holding every point.
 
@@ -464,8 +507,17 @@ def _contour_rings(
         else:
             out[i] = ring
     extras: dict[int, tuple[Triangulation | None, float | None]] = {}
-    for n, tri in zip(rest, triangulate_many([points[n] for n in rest]), strict=True):
-        out[n], a_f = _exact_contour(tri, float(alphas[n]))
+    tris = triangulate_many([points[n] for n in rest])
+    have = [i for i, t in enumerate(tris) if t is not None]
+    # the shape at α itself, for all of them at once; where it is no simple polygon: α_f (_exact_contour)
+    loops = _simple_polygons([tris[i] for i in have], [kept_triangles(tris[i], float(alphas[rest[i]])) for i in have])  # type: ignore[misc, arg-type]
+    at_alpha = dict(zip(have, loops, strict=True))
+    for i, (n, tri) in enumerate(zip(rest, tris, strict=True)):
+        loop = at_alpha.get(i)
+        if tri is not None and loop is not None:
+            out[n], a_f = tri.points[loop], None
+        else:
+            out[n], a_f = _exact_contour(tri, float(alphas[n]))
         extras[n] = (tri, a_f)
     return out, extras
 

@@ -9,10 +9,14 @@ import pytest
 from planner.alpha import (
     ContourMemo,
     _alpha_limit,
+    _simple_polygon,
+    _simple_polygons,
     alpha_limit,
+    boundary_loops,
     contour_ring,
     contour_rings,
     is_simple_ring,
+    kept_triangles,
     simple_rings,
     triangulate,
     triangulate_many,
@@ -30,6 +34,18 @@ def same_ring(a: np.ndarray | None, b: np.ndarray | None) -> bool:
     if a.shape != b.shape:
         return False
     return any(np.array_equal(np.roll(a, -int(s), axis=0), b) for s in np.flatnonzero((a == b[0]).all(axis=1)))
+
+
+def chained_polygon(tri, simplices: np.ndarray) -> np.ndarray | None:
+    """The simple polygon as it was defined before issue 18: the loops chained by boundary_loops."""
+    if len(simplices) == 0:
+        return None
+    covered = np.zeros(len(tri.points), dtype=bool)
+    covered[simplices.ravel()] = True
+    loops = boundary_loops(simplices)
+    if not covered[tri.vertex_of].all() or len(loops) != 1 or len(np.unique(loops[0])) != len(loops[0]):
+        return None
+    return loops[0]
 
 
 def populations() -> list[tuple[np.ndarray, np.ndarray]]:
@@ -64,6 +80,14 @@ def test_simple_rings_and_triangulations_match_the_single_ones() -> None:
             if r is not None and t is not None:
                 assert np.array_equal(r.simplices, t.simplices) and np.array_equal(r.radii, t.radii)
                 assert np.array_equal(r.vertex_of, t.vertex_of) and _alpha_limit(r) == _alpha_limit(t)
+        tris = [t for t in triangulate_many(list(points)) if t is not None]
+        for alpha in (0.0, 3.0, 8.0, 1e6):
+            kept = [kept_triangles(t, alpha) for t in tris]
+            for t, k, loop in zip(tris, kept, _simple_polygons(tris, kept), strict=True):
+                want = chained_polygon(t, k)
+                assert (want is None) == (loop is None) and (want is None or np.array_equal(want, loop))
+                got = _simple_polygon(t, k)
+                assert (want is None) == (got is None) and (want is None or np.array_equal(want, got))
 
 
 def test_the_memo_returns_the_same_contours_and_alpha_f() -> None:
