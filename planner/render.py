@@ -75,24 +75,39 @@ def fill_polygons(polygons: list[np.ndarray | None], size: int) -> np.ndarray:
     """Closed polygons, each (K, 2) in pixel coordinates or ``None`` (nothing), filled as PIL fills
     them: (B, size, size) bool. One small greyscale canvas is cleared and drawn on for all of them,
     so a polygon costs one PIL fill and one copy."""
-    out = np.zeros((len(polygons), size, size), dtype=bool)
     img = Image.new("L", (size, size), 0)
     draw = ImageDraw.Draw(img)
-    flat = out.reshape(len(polygons), size * size)
-    for i, poly in enumerate(polygons):
+    blank = bytes(size * size)
+    chunks = []
+    for poly in polygons:
         if poly is None:
+            chunks.append(blank)
             continue
         img.paste(0, (0, 0, size, size))
         draw.polygon(poly.ravel().tolist(), fill=255)
-        flat[i] = np.frombuffer(img.tobytes(), dtype=np.uint8) != 0
+        chunks.append(img.tobytes())
+    return np.frombuffer(b"".join(chunks), dtype=np.uint8).reshape(len(polygons), size, size) != 0
+
+
+def _grouped(rings: list[np.ndarray | None], transform) -> list[np.ndarray | None]:
+    """``transform`` (G, K, 2) -> (G, K, 2) applied to the rings of each length at once (an
+    element-wise transform gives the same numbers as ring by ring); ``None`` stays ``None``."""
+    out: list[np.ndarray | None] = [None] * len(rings)
+    by_len: dict[int, list[int]] = {}
+    for n, r in enumerate(rings):
+        if r is not None:
+            by_len.setdefault(len(r), []).append(n)
+    for members in by_len.values():
+        moved = transform(np.stack([np.asarray(rings[n], dtype=np.float64) for n in members]))
+        for n, q in zip(members, moved, strict=True):
+            out[n] = q
     return out
 
 
 def contour_masks(rings: list[np.ndarray | None], size: int) -> np.ndarray:
     """Contours (K, 2) in the unit square, or ``None``, filled on the search's canvas (as
     :func:`render_polygon` draws them): (B, size, size) bool, True where the colour goes."""
-    canvas = Canvas(size)
-    return fill_polygons([None if r is None else canvas.to_pixels(np.asarray(r)) for r in rings], size)
+    return fill_polygons(_grouped(rings, Canvas(size).to_pixels), size)
 
 
 def masks_to_images(masks: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
@@ -132,17 +147,16 @@ def normalised_mask(ring: np.ndarray, size_px: int = 64, mirror: bool = False) -
 def normalised_masks(rings: list[np.ndarray | None], size_px: int = 64) -> np.ndarray:
     """:func:`normalised_mask` of many rings at once, flattened: (B, size·size) bool (all False for
     ``None`` or a ring without extent)."""
-    polys: list[np.ndarray | None] = []
-    for ring in rings:
-        if ring is None:
-            polys.append(None)
-            continue
-        pts = np.asarray(ring, dtype=np.float64)
-        if float((pts.max(axis=0) - pts.min(axis=0)).max()) <= 0:
-            polys.append(None)
-            continue
-        pts = fit_centred(pts, MASK_SPAN)
-        polys.append(np.column_stack([pts[:, 0] * size_px, (1.0 - pts[:, 1]) * size_px]))
+
+    def to_pixels(pts: np.ndarray) -> np.ndarray:  # fit_centred, then the mask's pixels, per ring of (G, K, 2)
+        lo, hi = pts.min(axis=1, keepdims=True), pts.max(axis=1, keepdims=True)
+        span = np.maximum((hi - lo).max(axis=2, keepdims=True), 1e-9)
+        fit = (pts - (lo + hi) / 2) / span * MASK_SPAN + 0.5
+        px = np.stack([fit[..., 0] * size_px, (1.0 - fit[..., 1]) * size_px], axis=-1)
+        px[(hi - lo).max(axis=2)[:, 0] <= 0] = np.nan  # no extent: no polygon
+        return px
+
+    polys = [None if p is None or np.isnan(p).any() else p for p in _grouped(rings, to_pixels)]
     return fill_polygons(polys, size_px).reshape(len(rings), size_px * size_px)
 
 
