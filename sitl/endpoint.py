@@ -375,6 +375,11 @@ class Endpoint:
                 if self.peers:
                     self.mav.statustext_send(severity, text.encode("ascii", "replace"))
             v.events.pending.clear()
+        if v.rgb_out:
+            for ms, (r, g, b) in v.rgb_out:
+                if self.peers:
+                    self.mav.debug_vect_send(b"rgb", ms, r / 255.0, g / 255.0, b / 255.0)
+            v.rgb_out.clear()
         t = v.time_s
         if t < self._next_any:
             self.out.flush()

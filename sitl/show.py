@@ -56,6 +56,18 @@ _ORANGE, _WHITE, _LIGHT_BLUE = (255, 128, 0), (255, 255, 255), (0, 128, 255)
 _BLINK, _BLINK_TWICE, _FLASH_ONCE, _FLASH_TWICE, _FLASH_FOUR = 0xF0, 0xCC, 0x80, 0xA0, 0xAA
 
 
+#: SHOW_LED0_TYPE 1: the light's colour goes out as MAVLink DEBUG_VECT "rgb" (DroneShowLEDType_MAVLink)
+LED_TYPE_MAVLINK = 1
+
+
+def _gamma(color: RGB, gamma: float) -> RGB:
+    """DroneShowLED's gamma table: round((c / 255) ** gamma * 255); 1 (or out of range) leaves it."""
+    if gamma == 1.0 or not 0 < gamma < 10:
+        return color
+    r, g, b = (min(max(round((c / 255) ** gamma * 255), 0), 255) for c in color)
+    return (r, g, b)
+
+
 class Stage(IntEnum):
     """DroneShowModeStage (the status packet's stage nibble)."""
 
@@ -578,6 +590,10 @@ class DroneShow:
             color = _BLACK
         if dim:
             color = _dim(color, int(self.p.pre_lights))
+        if color != self.last_rgb and int(self.p.led0_type) == LED_TYPE_MAVLINK:
+            # DroneShowLED_MAVLink: each change of colour, gamma-corrected, as DEBUG_VECT "rgb" stamped
+            # with the boot clock in milliseconds (in its time_usec field, as the fork sends it)
+            v.rgb_out.append((int(v.time_s * 1000.0) & 0xFFFFFFFF, _gamma(color, float(self.p.led0_gamma))))
         self.last_rgb = color
         if show_mode:
             v.led_rgb = color

@@ -113,6 +113,8 @@ class Vehicle:
         self.consumed_mah = 0.0
         self.current_a = 0.0
         self.led_rgb = (0, 0, 0)
+        #: the show light's changes to send as DEBUG_VECT "rgb" (SHOW_LED0_TYPE 1): (boot ms, colour)
+        self.rgb_out: list[tuple[int, tuple[int, int, int]]] = []
         self.faults = Faults()
         self.events = Events()
         #: the vehicle's files (MAVLink FTP, sitl.ftp): ``files.read('/collmot/show.skyb')`` -> bytes | None

@@ -395,6 +395,28 @@ def test_lights_only_authorisation_plays_the_lights_on_the_ground(rig: Rig):
     assert v.show.stage.name == "LANDED" and not v.armed
 
 
+def test_led0_type_mavlink_sends_each_colour_change_as_debug_vect_rgb(rig: Rig):
+    """SHOW_LED0_TYPE 1 (DroneShowLED_MAVLink): every change of the light, gamma-corrected
+    (SHOW_LED0_GAMMA), goes out once as DEBUG_VECT "rgb" with the boot clock in ms in time_usec."""
+    param_set(rig.gcs, "SHOW_LED0_GAMMA", 2.0)
+    rig.fly(0.2)
+    assert not rig.gcs.of_type("DEBUG_VECT")  # type 0 (the default): no MAVLink light
+    param_set(rig.gcs, "SHOW_LED0_TYPE", 1)
+    data, _ = sf.gentle_show()
+    rig.upload_and_configure(data, (0.0, 0.0), 0.0)
+    v = rig.v
+    start_unix = rig.start_in(5, auth=3)
+    rig.fly(start_unix + 8.5 - rig.unix_s())
+    assert v.show.stage.name == "TESTING_LIGHTS"
+    rgb = [m for m in rig.gcs.of_type("DEBUG_VECT") if m.name == "rgb"]
+    assert len(rgb) >= 3
+    colours = [tuple(round(c * 255) for c in (m.x, m.y, m.z)) for m in rgb]
+    assert all(a != b for a, b in zip(colours, colours[1:], strict=False))  # changes only
+    assert colours[-1] == (0, 0, round((127 / 255) ** 2 * 255))  # the program's halved blue, gamma 2
+    stamps = [m.time_usec for m in rgb]
+    assert stamps == sorted(stamps) and abs(stamps[-1] - v.time_s * 1000) < 8500  # milliseconds of boot
+
+
 def test_mode_127_again_mid_show_changes_nothing(rig: Rig):
     data, _ = sf.gentle_show()
     rig.upload_and_configure(data, (0.0, 0.0), 0.0)
