@@ -82,6 +82,7 @@ class StartSampler:
         self.t_last = 0.0
         self.wall_last = 0.0
         self.ticks = 0
+        self.own_cpu_s = 0.0
 
     def on_flight(self, f) -> None:  # noqa: ANN001 - gcs.flight.Flight or None
         if f is None:
@@ -92,6 +93,14 @@ class StartSampler:
         self.seen = np.full(n, -np.inf)
 
     def on_tick(self, t: float) -> None:
+        c0 = time.process_time()
+        try:
+            self._sample(t)
+        finally:
+            if self.cpu_show0 is not None:
+                self.own_cpu_s += time.process_time() - c0  # the bench's own cost, left out of the GCS's
+
+    def _sample(self, t: float) -> None:
         f = self.flight
         assert f is not None and self.lo is not None and self.hi is not None and self.seen is not None
         self.ticks += 1
@@ -157,7 +166,7 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
     spread_min = max(0.0, float(lo.max() - hi.min())) if known.any() else math.nan
     mid = (lo + hi) / 2.0
     show_s = sampler.t_last - (sampler.t_show0 or 0.0)
-    cpu_show = sampler.cpu_last - (sampler.cpu_show0 or sampler.cpu_last)
+    cpu_show = sampler.cpu_last - (sampler.cpu_show0 or sampler.cpu_last) - sampler.own_cpu_s
     onb = rep.get("onboard", {})
     res = {
         "vehicles": n, "speedup": speedup, "control_hz": control_hz, "status_hz": status_hz,
@@ -173,7 +182,7 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
         "show_wall_s": round(sampler.wall_last - (sampler.wall_show0 or sampler.wall_last), 2),
         "gcs_cpu_per_vehicle_per_show_s": cpu_show / n / show_s if show_s > 0 else None,
         "gcs_cpu_per_vehicle_per_show_s_total": cpu_fly / n / max(show_s, 1e-9),
-        "ticks": sampler.ticks,
+        "ticks": sampler.ticks, "bench_sampler_cpu_s": round(sampler.own_cpu_s, 3),
         "sitl_rtf": rtf, "landed": rep.get("landed"), "flown": rep.get("flown"),
         "closest_pair_m": (rep.get("closest_pair") or {}).get("distance_m"),
         "sitl_crashes": crashed,

@@ -452,7 +452,11 @@ class Fleet:
                 link.on_ack = self._on_ack
                 self.links.append(link)
             self._registered: dict[int, Any] = {}
-            self._register()
+            self._register(self.links)
+            #: the links whose socket can change (TCP: reconnects, a listener then a connection), checked
+            #: at every poll; a UDP link keeps its socket until closed (checking 1,000 of them each poll
+            #: was the largest per-vehicle cost of a monitoring tick)
+            self._changing = [link for link in self.links if not link.transport.datagrams]
         except BaseException:
             self.close()
             raise
@@ -464,9 +468,9 @@ class Fleet:
         """The link of system id ``sysid``."""
         return self.links[sysid - 1]
 
-    def _register(self) -> None:
-        """Keep the selector on every link's current socket (a TCP link's changes when it reconnects)."""
-        for link in self.links:
+    def _register(self, links: list[Link]) -> None:
+        """Keep the selector on each of ``links``' current socket (a TCP link's changes when it reconnects)."""
+        for link in links:
             sock = link.transport.selectable()
             old = self._registered.get(link.sysid)
             if sock is old:
@@ -507,7 +511,8 @@ class Fleet:
     def poll(self, timeout_s: float = 0.0) -> int:
         """Read whatever arrived (waiting up to ``timeout_s``), send due heartbeats, retry commands."""
         n = 0
-        self._register()
+        if self._changing:
+            self._register(self._changing)
         if not self._registered:
             time.sleep(max(0.0, min(timeout_s, 0.05)))
         else:

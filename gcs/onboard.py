@@ -384,15 +384,22 @@ class OnboardFlight(Flight):
         super()._record_tick(t, sample_pos, sample_plan, corrected)
 
     def _samples(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        rows: list[int] = []
+        times: list[float] = []
+        ned: list[tuple[float, float, float]] = []
         for i, link in enumerate(self.fleet.links):
             st = link.state
             if st.pos_ned_m is None or st.pos_wall_s == self._sample_wall[i]:
                 continue
             self._sample_wall[i] = st.pos_wall_s
             own = st.boot_time_s - self.boot0_s[i] if st.boot_time_s is not None else math.nan
-            t_i = own if math.isfinite(own) else t
-            self._sample_pos[i] = self.frame.ned_to_enu(i, np.asarray(st.pos_ned_m, dtype=np.float64))
-            self._sample_plan[i] = self.show.drones[i].trajectory.sample(np.array([t_i]))[0][0]
+            rows.append(i)
+            times.append(own if math.isfinite(own) else t)
+            ned.append(st.pos_ned_m)
+        if rows:  # the fresh ones together (one numpy pass, not one Trajectory.sample per vehicle)
+            idx = np.array(rows)
+            self._sample_pos[idx] = self.frame.ned_to_enu(idx, np.asarray(ned, dtype=np.float64))
+            self._sample_plan[idx] = self.sampler.positions(idx, np.array(times))
         return self._sample_pos, self._sample_plan
 
     def _live(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -62,6 +62,25 @@ class FleetSampler:
         pos = np.where(single[:, None], p0, pos)
         return pos, np.where(still, 0.0, vel), np.where(still, 0.0, acc)
 
+    def positions(self, rows: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+        """Position (M, 3) m of drone ``rows[k]`` at its own time ``t_s[k]`` (M,), as ``Trajectory.sample``."""
+        rows = np.asarray(rows, dtype=np.intp)
+        t = np.asarray(t_s, dtype=np.float64)
+        count = self._count[rows]
+        tk = self._t[rows]
+        c = (tk <= t[:, None]).sum(axis=1)
+        i = np.clip(c - 1, 0, np.maximum(count - 2, 0))
+        single = count == 1
+        j = np.where(single, i, i + 1)
+        t0, t1 = self._t[rows, i], self._t[rows, j]
+        h = np.where(single, 1.0, t1 - t0)[:, None]
+        s = np.clip((t - t0) / h[:, 0], 0.0, 1.0)[:, None]
+        p0, p1 = self._p[rows, i], self._p[rows, j]
+        m0, m1 = self._v[rows, i] * h, self._v[rows, j] * h
+        s2, s3 = s * s, s * s * s
+        pos = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
+        return np.where(single[:, None], p0, pos)
+
     def colours(self, t_s: float) -> np.ndarray:
         """Colour (N, 3) float64 in [0, 255] of every drone at time t_s."""
         rows, count = self._rows, self._lcount

@@ -36,3 +36,18 @@ def test_fleet_sampler_matches_per_drone_sampling() -> None:
                 np.testing.assert_allclose(vel[i], v[0], atol=1e-9)
                 np.testing.assert_allclose(acc[i], a[0], atol=1e-7)
                 np.testing.assert_allclose(colours[i], d.lights.sample(t)[0], atol=1e-9)
+
+
+def test_positions_at_each_drones_own_time_match_per_drone_sampling() -> None:
+    """positions(rows, times): every drone at its own time (keyframe times, before, after, repeats)."""
+    rng = np.random.default_rng(11)
+    for show in (golden_show(), _mixed_show()):
+        sampler = FleetSampler(show)
+        n = len(show.drones)
+        keys = np.concatenate([d.trajectory.t_s for d in show.drones])
+        for _ in range(40):
+            rows = rng.integers(0, n, rng.integers(1, 2 * n + 1))
+            times = np.where(rng.random(len(rows)) < 0.3, rng.choice(keys, len(rows)), rng.uniform(-5, 40, len(rows)))
+            got = sampler.positions(rows, times)
+            want = np.array([show.drones[r].trajectory.sample(t)[0][0] for r, t in zip(rows, times, strict=True)])
+            np.testing.assert_allclose(got, want, atol=1e-9)
