@@ -344,7 +344,10 @@ class OnboardFlight(Flight):
     def _confirm_start(self) -> None:
         """Resend the start to the vehicles that do not confirm it; hold those too late to."""
         tow = int(round(sp.unix_to_gps_week_s(self.start_unix_s or 0.0)[1])) % sp.SECONDS_PER_WEEK
+        confirmed = self.confirmed
         for i in range(self.n):
+            if confirmed[i] and i not in self._revoked:
+                continue  # confirmed once is enough (no status decoded for it every tick)
             s = self.status(i)
             if i in self._revoked:
                 if (s is None or s.authorised) and self.t - self._last_sent[i] >= self.onb.resend_s:
