@@ -46,6 +46,8 @@ class Flight:
         self.tl = timeline(show, cfg.takeoff_alt_m, cfg.landing_alt_m)
         self.dt_show_s = 1.0 / cfg.rate_hz
         self.orca = OrcaCorrector(n, self.dt_show_s, cfg.orca)
+        #: the positions last sent as setpoints (show ENU; NaN: none yet)
+        self._sent_pos = np.full((n, 3), np.nan)
         self.clock = ShowClock(fleet, cfg.speedup, cfg.clock, monotonic=monotonic)
         self.on_progress, self.on_event = on_progress, on_event
         #: called with the show time at every tick (rehearsal fault injection)
@@ -204,8 +206,12 @@ class Flight:
         roles = self.role
         commanded = self._commanded()
         airborne = np.isin(roles, [int(r) for r in FLYING]) & np.isfinite(pos[:, 0])
-        # a vehicle that drifts is evidently not following its setpoints: the others avoid it alone
-        drifting = self.roles.drift_flagged & (roles == Role.SHOW)
+        # a vehicle off its trajectory AND off the setpoints it is sent is evidently not following them:
+        # the others avoid it alone (off its trajectory alone is not that: ORCA itself may have steered it
+        # there, and taking ORCA's hand off it then flies it back through what it was avoiding)
+        with np.errstate(invalid="ignore"):
+            off_setpoint = np.linalg.norm(pos - self._sent_pos, axis=1) > cfg.drift_flag_m
+        drifting = self.roles.drift_flagged & (roles == Role.SHOW) & off_setpoint
         obstacle = airborne & (~commanded | drifting)
         target_pos, target_vel = plan_pos.copy(), plan_vel.copy()
         ab = np.flatnonzero(roles == Role.ABORT)
@@ -228,6 +234,7 @@ class Flight:
         # the plan's acceleration only where the plan is what is sent (not ORCA's or the abort's)
         ned_acc = self.frame.vel_enu_to_ned(np.where(follow[:, None] | (roles == Role.ABORT)[:, None], 0.0, plan_acc))
         ms = int((self._mono() - self._wall0) * 1000)
+        self._sent_pos[commanded] = send_pos[commanded]
         for i in np.flatnonzero(commanded):
             self.fleet.links[i].setpoint(ms, ned_pos[i], ned_vel[i], ned_acc[i] if cfg.accel_ff else None)
             self.record.setpoints_sent += 1

@@ -248,7 +248,11 @@ def test_orca_steers_around_a_vehicle_whose_link_is_lost(free_ports, orca_on: bo
             state["min_true_m"] = min(state["min_true_m"], float(np.linalg.norm(a - b)))
 
     orca = OrcaConfig() if orca_on else OrcaConfig(radius_m=0.01, obstacle_growth_m_s=0.0)
-    report, final = _fly(show, free_ports(2), on_tick=tick, link_timeout_s=1.0, orca=orca)
+    # B's own GCS failsafe (FS_GCS_TIMEOUT 5 s, then LAND) would take it down out of A's way before A
+    # arrives: a longer timeout keeps it hovering in A's path for the whole approach
+    holds = dataclasses.replace(VehicleConfig(), gcs_timeout_s=30.0)
+    report, final = _fly(show, free_ports(2), on_tick=tick, link_timeout_s=1.0, orca=orca, sim_kw={"vehicle": holds})
+    print(f"orca {'on' if orca_on else 'off'}: closest true distance {state['min_true_m']:.3f} m")
     kinds = [(e["sysid"], e["kind"]) for e in report["events"]]
     assert (1, "link_lost") in kinds
     # true distance (JSBSim state) against ORCA's protected spheres (2 x 1 m)
