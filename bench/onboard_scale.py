@@ -199,7 +199,7 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", default="100,300", help="comma-separated fleet sizes (at most 250 each)")
+    p.add_argument("--sizes", default="100,250", help="comma-separated fleet sizes (at most 250 each: one MAVLink network)")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second asked of the fleet")
     p.add_argument("--control-hz", type=float, default=50.0, choices=(25.0, 50.0, 100.0))
     p.add_argument("--status-hz", type=float, default=2.0, help="DATA16 show status rate asked of each vehicle")
