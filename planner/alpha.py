@@ -319,7 +319,8 @@ def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray
     tri = triangulate(points)
     if tri is None:
         return [], []
-    outers, holes = [], []
+    outers: list[np.ndarray] = []
+    holes: list[np.ndarray] = []
     for loop in boundary_loops(kept_triangles(tri, alpha)):
         ring = tri.points[loop]
         (outers if signed_area(ring) > 0 else holes).append(ring)
@@ -512,8 +513,8 @@ def _contour_rings(
     # the shape at α itself, for all of them at once; where it is no simple polygon: α_f (_exact_contour)
     loops = _simple_polygons([tris[i] for i in have], [kept_triangles(tris[i], float(alphas[rest[i]])) for i in have])  # type: ignore[misc, arg-type]
     at_alpha = dict(zip(have, loops, strict=True))
-    for i, (n, tri) in enumerate(zip(rest, tris, strict=True)):
-        loop = at_alpha.get(i)
+    for k, (n, tri) in enumerate(zip(rest, tris, strict=True)):
+        loop = at_alpha.get(k)
         if tri is not None and loop is not None:
             out[n], a_f = tri.points[loop], None
         else:
