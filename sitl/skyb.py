@@ -143,21 +143,23 @@ class Trajectory:
 
     def velocity_mm_s(self, t_s: float) -> tuple[float, float, float]:
         """Velocity, mm/s (zero outside the segments)."""
-        seg, u = self._locate(t_s)
-        if seg is None:
-            return (0.0, 0.0, 0.0)
-        k = 1000.0 / seg.duration_ms if seg.duration_ms > 0 else 1.0
-        c = seg.ctrl
-        return (k * _bezier(_diff(c[0]), u), k * _bezier(_diff(c[1]), u), k * _bezier(_diff(c[2]), u))
+        return self._derivative(t_s, 1)
 
     def acceleration_mm_s2(self, t_s: float) -> tuple[float, float, float]:
-        """Acceleration, mm/s^2."""
+        """Acceleration, mm/s^2 (zero outside the segments)."""
+        return self._derivative(t_s, 2)
+
+    def _derivative(self, t_s: float, order: int) -> tuple[float, float, float]:
         seg, u = self._locate(t_s)
         if seg is None:
             return (0.0, 0.0, 0.0)
-        k = 1000.0 / seg.duration_ms if seg.duration_ms > 0 else 1.0
-        c = seg.ctrl
-        return tuple(k * k * _bezier(_diff(_diff(a)), u) for a in c)  # type: ignore[return-value]
+        k = (1000.0 / seg.duration_ms if seg.duration_ms > 0 else 1.0) ** order
+        axes = []
+        for ctrl in seg.ctrl[:3]:
+            for _ in range(order):
+                ctrl = _diff(ctrl)
+            axes.append(k * _bezier(ctrl, u))
+        return (axes[0], axes[1], axes[2])
 
 
 def _i16(buf: bytes, off: int, what: str) -> int:
