@@ -10,6 +10,7 @@ and the command. Nothing here blocks except :meth:`Fleet.wait`, :meth:`Fleet.run
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import selectors
@@ -629,7 +630,7 @@ class Fleet:
                     continue
                 waiting.remove(k)
                 busy.add((sysid, cmd))
-                self.send_command(sysid, cmd, params, done=lambda r, k=k, key=(sysid, cmd): finish(k, key, r),
+                self.send_command(sysid, cmd, params, done=functools.partial(finish, k, (sysid, cmd)),
                                   xyz=xyz[0] if xyz else None)
 
         def finish(k: int, key: tuple[int, int], r: CommandResult) -> None:

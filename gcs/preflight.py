@@ -10,7 +10,7 @@ import numpy as np
 
 from gcs.autopilot import apply_needs, show_needs
 from gcs.frames import FrameMap, homes_fitted, homes_from_origin
-from gcs.links import Fleet, VehicleState
+from gcs.links import Fleet, Link, VehicleState
 from gcs.streams import StreamRequests, show_streams, silence_cause, stream_problems
 from shows.flags import bounded, validate
 from shows.model import Show
@@ -115,10 +115,12 @@ def _wait_prearm_reasons(fleet: Fleet, wait_s: float) -> None:
         return
     start = {lk.sysid: lk.state.boot_time_s for lk in quiet}
 
+    def waited(lk: Link) -> bool:
+        now, then = lk.state.boot_time_s, start[lk.sysid]
+        return now is not None and then is not None and now - then >= wait_s
+
     def said() -> bool:
-        return all(prearm_text(lk.state) or (lk.state.boot_time_s is not None and start[lk.sysid] is not None
-                                             and lk.state.boot_time_s - start[lk.sysid] >= wait_s)
-                   for lk in quiet)
+        return all(prearm_text(lk.state) or waited(lk) for lk in quiet)
 
     fleet.wait(said, wait_s + 1.0)  # wall cap: a vehicle's clock runs at least at real time
 

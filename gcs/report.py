@@ -13,6 +13,7 @@ import json
 import math
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.distance import pdist
@@ -21,6 +22,9 @@ from gcs.flightdata import FlightRecord, Role
 from shows.io import write_atomic
 from shows.model import Show
 from shows.plots import figure_png
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
 
 def _arrays(rec: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -260,7 +264,7 @@ def closest_pair_flown(t: np.ndarray, pos: np.ndarray, role: np.ndarray, min_nav
     return out
 
 
-def flight_blueprint(show: Show, pos: np.ndarray) -> object:
+def flight_blueprint(show: Show, pos: np.ndarray) -> rrb.Blueprint:
     """The flight layout (the same for every flight mode): planned vs flown in 3D from the audience,
     tracking error per vehicle, closest pair with event markers, and the event log."""
     import rerun.blueprint as rrb

@@ -178,7 +178,8 @@ def render_formations(
     colours = np.broadcast_to(np.asarray(rgb, dtype=np.uint8), (len(points), 3))
     out = np.empty((len(points), size, size, 3), dtype=np.uint8)
     for i in range(len(points)):
-        out[i] = render_formation(points[i], float(alphas[i]), tuple(int(c) for c in colours[i]), size, one_polygon)
+        r, g, b = (int(c) for c in colours[i])
+        out[i] = render_formation(points[i], float(alphas[i]), (r, g, b), size, one_polygon)
     return out
 
 

@@ -153,7 +153,7 @@ def clip_objective(
             penalty = np.zeros(len(todo))
             if min_gap > 0:
                 penalty = np.maximum(0.0, min_gap - gap_ratios(todo, drones))
-            if trust:
+            if trust and anchor_mask is not None:
                 penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(normalised_masks(todo, size), anchor_mask))
             penalties.update(zip(new, penalty.tolist(), strict=True))
         t = tick("penalties", t)

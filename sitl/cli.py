@@ -10,10 +10,14 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from sitl.config import Origin, SimConfig, VehicleConfig
 from sitl.errors import ConfigError
+
+if TYPE_CHECKING:
+    from sitl.faults import Fault
+    from sitl.fleet import FleetConfig
 
 
 class _Parser(argparse.ArgumentParser):
@@ -140,7 +144,7 @@ def _origin_flag(text: str) -> Origin:
     return check_origin(Origin(lat, lon, alt), "--origin")
 
 
-def _config(args: argparse.Namespace) -> tuple[object, list, object, bytes | None, list]:
+def _config(args: argparse.Namespace) -> tuple[FleetConfig, list[tuple[float, float]] | None, Origin, bytes | None, list[Fault]]:
     from sitl.faults import parse_fault_spec
     from sitl.fleet import FleetConfig, make_specs
     from sitl.homes import read_homes
@@ -257,7 +261,7 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:
         recorder = RerunRecorder(args.rerun)
     fleet = Fleet(cfg, homes, key, faults, on_state=recorder.log if recorder else None,
                   say=lambda s: print(f"sitl: {s}", file=sys.stderr, flush=True))
-    stopping = {"sig": None}
+    stopping: dict[str, int | None] = {"sig": None}
 
     def _on_signal(signum: int, _frame: object) -> None:
         stopping["sig"] = signum

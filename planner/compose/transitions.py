@@ -300,9 +300,12 @@ def apply_transition(tracks: list[Track], plan: TransitionPlan, t0_s: float,
                      starts: np.ndarray, goals: np.ndarray) -> float:
     """Write a planned transition into the drones' tracks from t0_s; returns its end time."""
     if plan.method == "orca":
+        times, pos, vel = plan.orca_t_s, plan.orca_pos_m, plan.orca_vel_m_s
+        if times is None or pos is None or vel is None:
+            raise ValueError("an ORCA transition plan without its ORCA tracks")
         for i, tr in enumerate(tracks):
-            for k, t in enumerate(plan.orca_t_s):
-                tr.add(t0_s + float(t), plan.orca_pos_m[i, k], plan.orca_vel_m_s[i, k])
+            for k, t in enumerate(times):
+                tr.add(t0_s + float(t), pos[i, k], vel[i, k])
         return t0_s + plan.duration_s
     t = t0_s
     for members, knots, (a, b) in zip(plan.groups, plan.knots, plan.legs, strict=True):
