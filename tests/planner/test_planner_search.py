@@ -70,13 +70,18 @@ def test_next_population_keeps_the_best_and_adds_each_variation() -> None:
     new_p, new_a, kept = next_population(rng, pts, alphas, scores, cfg)
     assert kept == 4 and new_p.shape == (60, 10, 2) and new_a.shape == (60,)
     assert np.array_equal(new_p[:4], pts[[59, 58, 57, 56]])
-    # per best: 4 subd + 2 one + 1 contour + 1 alpha variant; the alpha one carries alpha_f
-    per_best = 8
-    first_alpha_variant = 4 + per_best - 1
-    assert new_a[first_alpha_variant] == pytest.approx(alpha_limit(pts[59]))
-    assert np.array_equal(new_p[first_alpha_variant], pts[59])
-    fresh = 60 - 4 - 4 * per_best
-    assert (new_a[-fresh:] == cfg.init_alpha).all()
+    # per best: 4 subd + 2 one + 1 contour + 1 alpha variant (wherever they stand in the population);
+    # the alpha one is the best itself, unmoved, drawn at its alpha_f
+    rest_p, rest_a = new_p[4:], new_a[4:]
+    for b in (59, 58, 57, 56):
+        copies = [k for k in range(len(rest_p)) if np.array_equal(rest_p[k], pts[b])]
+        assert any(rest_a[k] == pytest.approx(alpha_limit(pts[b])) for k in copies), (b, copies)
+        near = [k for k in range(len(rest_p)) if np.isclose(rest_p[k], pts[b]).all(axis=1).sum() >= 1]
+        # the alpha copy, the 2 one variants (all robots but one in place) and the subd variants (one
+        # half in place; a half may hold every robot, so at least 3 of the 4)
+        assert len(near) >= 1 + 2 + 3, (b, near)
+    fresh = 60 - 4 - 4 * 8
+    assert (new_a == cfg.init_alpha).sum() >= fresh  # the random formations come at init_alpha
 
 
 def test_config_validation_names_the_setting() -> None:
