@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import SettingError
 from .flags import bounded, validate
 
 #: The ``format`` field every show file carries.
@@ -61,6 +62,12 @@ class Frame:
     """Altitude of the origin above mean sea level."""
     heading_deg: float = 0.0
     """Compass bearing of the show frame's +y axis (0: +y is true north, +x is east)."""
+
+    def __post_init__(self) -> None:
+        given = [v is not None for v in (self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m)]
+        if any(given) and not all(given):
+            # the file holds one origin object or none (shows.io); the three fields are one value
+            raise SettingError("frame.origin", "latitude, longitude and altitude are given together or not at all")
 
 
 @dataclass(frozen=True, eq=False)

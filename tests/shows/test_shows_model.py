@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from shows.model import LightProgram, Trajectory
 
@@ -65,3 +66,14 @@ def test_lights_fade_and_jump() -> None:
     np.testing.assert_allclose(c[3], [200, 100, 0])  # no fade into keyframe 2: hold, then jump
     np.testing.assert_allclose(c[5], [0, 0, 255])
     np.testing.assert_allclose(c[6], [0, 0, 255])
+
+
+def test_a_frame_origin_is_all_three_coordinates_or_none() -> None:
+    from shows.errors import SettingError
+    from shows.model import Frame
+
+    assert Frame().origin_lat_deg is None
+    assert Frame(origin_lat_deg=47.0, origin_lon_deg=8.0, origin_alt_m=400.0).origin_alt_m == 400.0
+    for partial in ({"origin_lat_deg": 47.0}, {"origin_lat_deg": 47.0, "origin_lon_deg": 8.0}, {"origin_alt_m": 1.0}):
+        with pytest.raises(SettingError, match="frame.origin"):
+            Frame(**partial)
