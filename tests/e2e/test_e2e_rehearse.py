@@ -32,7 +32,10 @@ def test_rehearse_signed_fleet_with_link_loss(tmp_path, capsys) -> None:
     # by its own (correct) failsafe; this test is about the ground station flying a regained link on
     code = main(["rehearse", str(show), "--speedup", "4", "--base-port", str(_free_base(3)), "--signing-key", str(key),
                  "--faults", str(faults), "--report", str(report), "--rerun", str(tmp_path / "f.rrd"), "--loss", "0.1",
-                 "--set-param", "FS_GCS_TIMEOUT=10"])
+                 "--set-param", "FS_GCS_TIMEOUT=10", "--retries", "6"])
+    # --retries 6: at 10 % loss each way an exchange fails 19 % of the time, so the default 4 attempts
+    # leave one of the pre-flight's ~30 parameter reads unanswered in about 4 % of runs (a refused
+    # pre-flight, as it should be); 7 attempts make that about 1 in 4,000
     assert code == 0
     rep = json.loads(report.read_text())
     assert rep["landed"] is True
