@@ -30,7 +30,6 @@ import math
 import random
 import struct
 import time
-import zlib
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import dataclass
@@ -40,6 +39,7 @@ from typing import Any
 from gcs.errors import FtpCrcMismatch, FtpError, FtpNak, FtpTimeout
 from gcs.links import Fleet, Link
 from shows.flags import bounded, validate
+from shows.skyb import crc32_ap as crc32_ardupilot  # ArduPilot's crc_crc32, the .skyb header's too
 
 #: where Skybrush's firmware reads its show
 SHOW_PATH = "/collmot/show.skyb"
@@ -93,12 +93,6 @@ class Nak(IntEnum):
 #: how errors name the operations
 OP_NAMES = {op: "".join(w.capitalize() for w in op.name.split("_")) for op in Op}
 OP_NAMES.update({Op.CALC_FILE_CRC32: "CalcFileCRC32", Op.OPEN_FILE_RO: "OpenFileRO", Op.OPEN_FILE_WO: "OpenFileWO"})
-
-
-def crc32_ardupilot(data: bytes, crc: int = 0) -> int:
-    """ArduPilot's ``crc_crc32`` (AP_Math/crc.cpp), what CalcFileCRC32 answers: reflected polynomial
-    0xEDB88320, initial value ``crc`` (0), no final xor. zlib's CRC-32 inverts in and out: undone here."""
-    return zlib.crc32(data, crc ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
 @dataclass(frozen=True)

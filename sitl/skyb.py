@@ -27,6 +27,7 @@ import struct
 from dataclasses import dataclass, field
 
 from sitl.errors import ShowFileError
+from sitl.ftp import crc32_ardupilot
 
 MAGIC = b"skyb"
 BLOCK_TRAJECTORY = 1
@@ -38,25 +39,8 @@ BLOCK_EVENT_LIST = 6
 FEATURE_CRC32 = 1
 
 
-def _crc_table() -> list[int]:
-    table = []
-    for n in range(256):
-        c = n
-        for _ in range(8):
-            c = (c >> 1) ^ 0xEDB88320 if c & 1 else c >> 1
-        table.append(c)
-    return table
-
-
-_CRC_TABLE = _crc_table()
-
-
-def ap_crc32(data: bytes, crc: int = 0) -> int:
-    """ArduPilot's CRC32 (MAVLink FTP's): reflected polynomial 0xEDB88320, initial value ``crc``, no final XOR."""
-    t = _CRC_TABLE
-    for b in data:
-        crc = t[(crc ^ b) & 0xFF] ^ (crc >> 8)
-    return crc
+#: ArduPilot's CRC32 (the header's, and MAVLink FTP's CalcFileCRC32): one implementation in the SITL
+ap_crc32 = crc32_ardupilot
 
 
 # ---------------------------------------------------------------------- trajectory
