@@ -1,7 +1,8 @@
 """A fleet of a user's own ArduPilot Copter SITL binaries for ``clipswarm rehearse --autopilot
 arducopter:PATH``: one process per drone (``-I i --sysid i+1``), homes from the show, stock
 ``copter.parm`` defaults, serial0 connected out to loopback only (``udpclient:127.0.0.1:PORT``; the
-ground station listens there, ``udpin:``). Nothing is added at boot: what a show needs is set by the
+ground station listens there, ``udpin:``), SERIAL1/2 off (``none:``; by default they are TCP servers on
+every interface). Nothing is added at boot: what a show needs is set by the
 pre-flight over MAVLink, as on a real vehicle.
 
 Each instance runs in its own session and working folder and asks the kernel for SIGTERM when we
@@ -26,6 +27,10 @@ from shows.model import Show
 #: ArduPilot SITL's CMAC field, where a show without a geodetic origin is placed (as clipswarm sitl)
 DEFAULT_ORIGIN = (-35.363262, 149.165237, 584.0)
 EARTH_RADIUS_M = 6378137.0
+#: ArduPilot SITL's SERIAL1 and SERIAL2 are TCP servers bound to 0.0.0.0 by default, and its ``tcp:``
+#: device takes only a port (no address): ``none:`` turns them off (UARTDriver.cpp "Skipping port").
+#: Its RC input (UDP 5501 + 10 i) stays bound to 0.0.0.0: SITL_State.cpp binds it so, --rc-in-port moves it.
+SERIALS_OFF = ("--serial1", "none:1", "--serial2", "none:2")
 
 
 def parse_autopilot(spec: str) -> Path:
@@ -90,7 +95,9 @@ class ArduPilotFleet:
         """The command line of instance ``i``."""
         cmd = [str(self.binary), "--model", "quad", "--speedup", f"{self.speedup:g}", "-I", str(i),
                "--sysid", str(i + 1), "-w", "--home", ",".join(f"{x:.8f}" for x in home),
-               "--serial0", f"udpclient:127.0.0.1:{self.base_port + i}"]
+               "--serial0", f"udpclient:127.0.0.1:{self.base_port + i}",
+               # SERIAL1/2 default to TCP servers on every interface (tcp:2, tcp:3 = 5762/5763 + 10 i): off
+               *SERIALS_OFF]
         if self.defaults is not None:
             cmd += ["--defaults", str(self.defaults)]
         return cmd

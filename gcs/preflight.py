@@ -140,7 +140,12 @@ def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = Non
     n = show.drone_count
     req = StreamRequests(fleet, show_streams(fleet.cfg.telemetry_hz))
     req.send()
-    fleet.wait(lambda: _ready(fleet), cfg.connect_timeout_s)
+
+    def ready() -> bool:
+        req.ask_reachable()  # a vehicle that connects late (tcpin:) is asked once it has
+        return _ready(fleet)
+
+    fleet.wait(ready, cfg.connect_timeout_s)
     req.wait_measurable(cfg.connect_timeout_s)
     _wait_prearm_reasons(fleet, cfg.prearm_reason_wait_s)
     checks = [VehicleCheck(link.sysid) for link in fleet.links]

@@ -54,13 +54,23 @@ class StreamRequests:
         #: (sysid, stream name) -> the ACK's result name when the vehicle refused the interval
         self.refused: dict[tuple[int, str], str] = {}
         self.asked_wall_s = math.inf
+        #: sysid -> when its requests went out (later than ``asked_wall_s`` for a vehicle that connected late)
+        self.asked_at: dict[int, float] = {}
 
     def send(self) -> None:
         """SET_MESSAGE_INTERVAL for every stream, and REQUEST_MESSAGE for the home and the origin (each
-        retried by the fleet until acknowledged)."""
+        retried by the fleet until acknowledged). A vehicle that cannot be reached yet (``udpin:`` /
+        ``tcpin:`` before it has sent or connected, as ArduPilot's tcpclient: connecting at its boot) is
+        asked once it can be: :meth:`ask_reachable`, called while waiting."""
         self.asked_wall_s = time.monotonic()
+        self.ask_reachable()
+
+    def ask_reachable(self) -> None:
+        """Ask every vehicle not asked yet whose link can now carry the requests."""
         for link in self.fleet.links:
-            self._ask(link, 0)
+            if link.sysid not in self.asked_at and link.transport.can_send():
+                self.asked_at[link.sysid] = time.monotonic()
+                self._ask(link, 0)
 
     def _ask(self, link: Link, k: int) -> None:
         # one SET_MESSAGE_INTERVAL in flight per vehicle (an ACK names only the command): chain them
@@ -86,11 +96,11 @@ class StreamRequests:
         """Wall time from which ``link``'s rates can be judged: ``measure_s`` after the later of the
         request and the first arrival of its slowest-starting required stream (an autopilot may start a
         stream only later, as ArduPilot starts LOCAL_POSITION_NED once its EKF has a position)."""
-        start = self.asked_wall_s
+        start = self.asked_at.get(link.sysid, math.inf)
         for s in self.streams:
             if s.required and s.need_hz > 0:
                 times = link.state.arrivals.get(s.name)
-                first = next((t for t in times or () if t >= self.asked_wall_s), None)
+                first = next((t for t in times or () if t >= start), None)
                 if first is None:
                     return math.inf
                 start = max(start, first)
@@ -103,6 +113,7 @@ class StreamRequests:
         floor = self.asked_wall_s + self.measure_s()
 
         def done() -> bool:
+            self.ask_reachable()
             now = time.monotonic()
             return now >= floor and all(now >= self.measurable_at(lk) or not self._any_since_asked(lk)
                                         for lk in self.fleet.links)
@@ -111,7 +122,8 @@ class StreamRequests:
 
     def _any_since_asked(self, link: Link) -> bool:
         """Whether any asked required stream has begun on ``link`` (else waiting longer would not help)."""
-        return any(t >= self.asked_wall_s for s in self.streams if s.required and s.need_hz > 0
+        start = self.asked_at.get(link.sysid, math.inf)
+        return any(t >= start for s in self.streams if s.required and s.need_hz > 0
                    for t in link.state.arrivals.get(s.name, ()))
 
 

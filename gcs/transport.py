@@ -45,6 +45,11 @@ class Transport:
         """Send one frame; False when it could not go (no peer yet, connection down)."""
         raise NotImplementedError
 
+    def can_send(self) -> bool:
+        """Whether a frame sent now could reach the vehicle (``udpin:``/``tcpin:``: only once it has
+        sent or connected; ``tcp:``: once connected)."""
+        return self.sock is not None
+
     def recv(self) -> list[bytes]:
         """Everything waiting, as chunks (datagrams for UDP); never blocks."""
         raise NotImplementedError
@@ -108,6 +113,10 @@ class UdpIn(Transport):
             self.sock.close()
             raise
         self.peer: tuple[str, int] | None = None
+
+    def can_send(self) -> bool:
+        """Once the vehicle has spoken."""
+        return self.peer is not None
 
     def send(self, buf: bytes) -> bool:
         """One datagram to the last sender (nothing before the vehicle has spoken)."""
@@ -213,6 +222,10 @@ class TcpClient(_TcpStream):
                 return False  # still connecting
             self._connecting = False
         return True
+
+    def can_send(self) -> bool:
+        """Once connected."""
+        return self._ready()
 
     def send(self, buf: bytes) -> bool:
         """On the stream once connected."""
