@@ -170,7 +170,7 @@ def fly_main(argv: list[str]) -> int:
                                 "GUIDED, arm, takeoff, ORCA-corrected setpoints and LED colours, landing.")
     _common(p)
     p.add_argument("--fleet", action="append", required=True,
-                   help="vehicles: KIND:HOST:PORT[+N], KIND udpout, udpin, tcp or tcpin as pymavlink names them (N ports from the base; sysid = order + 1), e.g. udpin:127.0.0.1:14550+3 for ArduPilot SITL --serial0 udpclient:127.0.0.1:14550; repeatable")
+                   help="vehicles: KIND:HOST:PORT[+N], KIND udpout, udpin, tcp or tcpin as pymavlink names them (N ports from the base; vehicle k, from 0, has sysid k + 1, and past --network-size vehicles sysid k %% N + 1 on network k // N), e.g. udpin:127.0.0.1:14550+3 for ArduPilot SITL --serial0 udpclient:127.0.0.1:14550; repeatable")
     from gcs.flightdata import FlightConfig
 
     p.add_argument("--speedup", type=float, default=FlightConfig.speedup,
@@ -242,6 +242,13 @@ def _rehearse_ardupilot(args: argparse.Namespace, binary: Path, rcfg, key: bytes
         return 1
 
 
+def _network_size(link_cfg) -> int | None:  # noqa: ANN001 - gcs.links.LinkConfig
+    """``--network-size`` for the fleet a rehearsal starts: None (the fleet's default, 250) unless set."""
+    from gcs.links import MAX_PER_NETWORK
+
+    return None if link_cfg.network_size == MAX_PER_NETWORK else int(link_cfg.network_size)
+
+
 def rehearse_main(argv: list[str]) -> int:
     """``clipswarm rehearse show.json``: start a SITL fleet with the show's homes, fly it, stop it, report."""
     from gcs.errors import ConfigError, GcsError
@@ -287,7 +294,7 @@ def rehearse_main(argv: list[str]) -> int:
         control.write_text("", encoding="utf-8")
         feeder = FaultFeeder(faults, control)
         try:
-            with SitlProcess(args.show, n, rcfg, control, args.signing_key) as sitl:
+            with SitlProcess(args.show, n, rcfg, control, args.signing_key, network_size=_network_size(configs[2])) as sitl:
                 addresses = [("127.0.0.1", rcfg.base_port + i) for i in range(n)]
                 code = _run(args, addresses, key, configs, on_tick=feeder,
                             extra={"rehearsal": {"speedup": rcfg.speedup, "faults": feeder.injected,

@@ -57,6 +57,11 @@ class OnboardConfig:
     ground (the firmware gives up 5 s late) and reported."""
     load_timeout_s: float = bounded(10.0, gt=0, le=600, unit="s")
     """Wait this long (wall seconds) for every vehicle's status to say the show is loaded, with its origin."""
+    landed_alt_m: float = bounded(10.0, gt=0, le=50, unit="m")
+    """A disarmed vehicle whose show stage says LANDED (or EXTENDED_SYS_STATE ON_GROUND) is down if it reports
+    itself below this height and still (Skybrush's SITL reports 2-5 m standing on the ground in show mode)."""
+    landed_speed_m_s: float = bounded(0.5, gt=0, le=5, unit="m/s")
+    """... and moving slower than this, in every axis (a vehicle falling disarmed is not down)."""
     ftp: FtpConfig = field(default_factory=FtpConfig)
 
     def __post_init__(self) -> None:

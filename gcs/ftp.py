@@ -230,7 +230,7 @@ class _Channel:
         if req.first_tx < 0:
             req.first_tx = self.tx
         link = self.link
-        link.mav.file_transfer_protocol_send(0, link.sysid, 1, list(payload))
+        link.mav.file_transfer_protocol_send(0, link.mav_sysid, 1, list(payload))
 
     def on_message(self, msg: Any) -> None:
         if msg.target_system not in (0, self.link.mav.srcSystem):

@@ -55,18 +55,34 @@ MASK_POS_VEL = 0b0000_1101_1100_0000
 MASK_POS_VEL_ACC = 0b0000_1100_0000_0000
 
 
-_URL = re.compile(r"^(udpout|udpin|tcp|tcpin):([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,3}))?$")
+#: MAVLink's system id is one byte (255 is the ground station's): one network holds at most 250 vehicles
+MAX_PER_NETWORK = 250
+
+
+def network_of(index: int, network_size: int = MAX_PER_NETWORK) -> tuple[int, int]:
+    """(network, MAVLink system id) of the fleet's vehicle ``index`` (from 0): vehicle k is on network
+    k // ``network_size`` with system id k % ``network_size`` + 1 (Skybrush's practice: networks of at
+    most 250 vehicles, system ids unique only inside a network). A fleet of up to ``network_size`` is one
+    network, vehicle k with system id k + 1."""
+    if not 1 <= network_size <= MAX_PER_NETWORK:
+        raise ValueError(f"network size must be 1..{MAX_PER_NETWORK}, got {network_size}")
+    return index // network_size, index % network_size + 1
+
+
+_URL = re.compile(r"^(udpout|udpin|tcp|tcpin):([A-Za-z0-9_.\-]+):(\d{1,5})(?:\+(\d{1,5}))?$")
 
 #: a vehicle's address: (host, port) is ``udpout:``; (kind, host, port) any of :data:`gcs.transport.KINDS`
 Address = tuple
 
 
 def parse_fleet(specs: str | Iterable[str]) -> list[Address]:
-    """Fleet spec -> one address per vehicle; vehicle i has system id i + 1.
+    """Fleet spec -> one address per vehicle, in fleet order: vehicle k (from 0) has system id k + 1 on a
+    fleet of up to 250; a larger fleet is several MAVLink networks (:func:`network_of`, each vehicle on
+    its own port, known to the ground station by its link and system id together).
 
     Each item is ``KIND:HOST:PORT`` or ``KIND:HOST:PORT+N`` (N ports from the base), KIND one of
     udpout, udpin, tcp, tcpin (as pymavlink names them); several items may be given, comma separated
-    or as a list, in system-id order. ``udpout`` addresses come back as (host, port), the others as
+    or as a list, in fleet order. ``udpout`` addresses come back as (host, port), the others as
     (kind, host, port).
     """
     items = [s for spec in ([specs] if isinstance(specs, str) else specs) for s in spec.split(",") if s.strip()]
@@ -82,8 +98,6 @@ def parse_fleet(specs: str | Iterable[str]) -> list[Address]:
         if count < 1 or port < 1 or port + count - 1 > 65535:
             raise ConfigError(f"--fleet: {item!r} gives ports outside 1..65535 or no vehicle")
         out += [(host, port + k) if kind == "udpout" else (kind, host, port + k) for k in range(count)]
-    if len(out) > 250:
-        raise ConfigError(f"--fleet: {len(out)} vehicles; MAVLink allows at most 250 per network")
     seen: set[Address] = set()
     for a in out:
         key = a if len(a) == 3 else ("udpout", *a)
@@ -194,12 +208,22 @@ class VehicleState:
 
 
 class Link:
-    """The MAVLink 2 link to one vehicle (system id ``sysid``) over one :mod:`gcs.transport`."""
+    """The MAVLink 2 link to one vehicle over one :mod:`gcs.transport`.
+
+    ``sysid`` is the ground station's number of the vehicle, unique in the fleet (its position in the
+    fleet + 1: commands, events and reports name it); ``mav_sysid`` the MAVLink system id it has on its
+    network ``network`` (what goes on the wire and what its frames must carry). On a fleet of one network
+    the two are the same; with several (:func:`network_of`) vehicle 251 is network 1's system id 1.
+    """
 
     def __init__(self, sysid: int, host: str, port: int, signing_key: bytes | None = None,
                  source_system: int = 255, source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                 kind: str = "udpout") -> None:
+                 kind: str = "udpout", network: int = 0, mav_sysid: int | None = None) -> None:
         self.sysid = sysid
+        self.network = network
+        self.mav_sysid = sysid if mav_sysid is None else mav_sysid
+        if not 1 <= self.mav_sysid <= 255:
+            raise ValueError(f"MAVLink system id {self.mav_sysid} outside 1..255 (vehicle {sysid})")
         self.address = (host, port)
         self.state = VehicleState(sysid)
         self.transport: Transport = open_transport(kind, host, port)
@@ -217,6 +241,14 @@ class Link:
         self.on_ack: Callable[[Link, Any], None] | None = None
         #: FILE_TRANSFER_PROTOCOL replies go here (gcs.ftp.FtpClient installs itself)
         self.on_ftp: Callable[[Link, Any], None] | None = None
+
+    @property
+    def name(self) -> str:
+        """How a person is told which vehicle: 'sysid 7' on one network, 'vehicle 257 (network 1 sysid 7)'
+        on several."""
+        if self.network == 0 and self.mav_sysid == self.sysid:
+            return f"sysid {self.sysid}"
+        return f"vehicle {self.sysid} (network {self.network} sysid {self.mav_sysid})"
 
     @property
     def sock(self) -> Any:
@@ -257,7 +289,7 @@ class Link:
                     if "signature" in str(getattr(msg, "reason", "")).lower():
                         self.state.bad_signature += 1
                     continue
-                if msg.get_srcSystem() != self.sysid:
+                if msg.get_srcSystem() != self.mav_sysid:
                     self.state.dropped += 1
                     continue
                 if not self.keyed and msg.get_signed():
@@ -339,13 +371,13 @@ class Link:
     def command_long(self, command: int, params: tuple[float, ...], confirmation: int = 0) -> None:
         """COMMAND_LONG to the vehicle's autopilot (7 params)."""
         p = tuple(params) + (0.0,) * (7 - len(params))
-        self.mav.command_long_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p)
+        self.mav.command_long_send(self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p)
 
     def command_int(self, command: int, params: tuple[float, ...], x: int, y: int, z: float,
                     frame: int = mavlink.MAV_FRAME_GLOBAL) -> None:
         """COMMAND_INT to the vehicle's autopilot: params 1-4, then integer x, y and float z."""
         p = tuple(params)[:4] + (0.0,) * (4 - len(tuple(params)[:4]))
-        self.mav.command_int_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, frame, command, 0, 0,
+        self.mav.command_int_send(self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, frame, command, 0, 0,
                                   *p, int(x), int(y), float(z))
 
     def data16(self, kind: int, payload: bytes) -> None:
@@ -357,12 +389,12 @@ class Link:
 
     def param_set(self, name: str, value: float) -> None:
         """PARAM_SET (REAL32); the vehicle answers with PARAM_VALUE."""
-        self.mav.param_set_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), float(value),
+        self.mav.param_set_send(self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), float(value),
                                 mavlink.MAV_PARAM_TYPE_REAL32)
 
     def param_read(self, name: str) -> None:
         """PARAM_REQUEST_READ by name."""
-        self.mav.param_request_read_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), -1)
+        self.mav.param_request_read_send(self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode("ascii"), -1)
 
     def setpoint(self, boot_ms: int, pos_ned_m: Iterable[float], vel_ned_m_s: Iterable[float],
                  acc_ned_m_s2: Iterable[float] | None = None) -> None:
@@ -371,14 +403,14 @@ class Link:
         vx, vy, vz = (float(v) for v in vel_ned_m_s)
         ax, ay, az = (0.0, 0.0, 0.0) if acc_ned_m_s2 is None else (float(v) for v in acc_ned_m_s2)
         self.mav.set_position_target_local_ned_send(
-            boot_ms & 0xFFFFFFFF, self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_FRAME_LOCAL_NED,
+            boot_ms & 0xFFFFFFFF, self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_FRAME_LOCAL_NED,
             MASK_POS_VEL if acc_ned_m_s2 is None else MASK_POS_VEL_ACC, x, y, z, vx, vy, vz, ax, ay, az, 0.0, 0.0,
         )
 
     def led(self, rgb: Iterable[int]) -> None:
         """LED_CONTROL custom_len 3: solid RGB (ArduPilot with NTF_LED_OVERRIDE; instance/pattern 42 as Skybrush)."""
         r, g, b = (max(0, min(255, int(c))) for c in rgb)
-        self.mav.led_control_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, 42, 42, 3, [r, g, b] + [0] * 21)
+        self.mav.led_control_send(self.mav_sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, 42, 42, 3, [r, g, b] + [0] * 21)
 
 
 def command_name(command_id: int, params: tuple[float, ...]) -> str:
@@ -427,6 +459,8 @@ class LinkConfig:
     """GCS HEARTBEAT period."""
     telemetry_hz: float = bounded(10.0, ge=0.5, le=100, unit="Hz")
     """LOCAL_POSITION_NED rate asked of every vehicle (SET_MESSAGE_INTERVAL)."""
+    network_size: int = bounded(MAX_PER_NETWORK, ge=1, le=MAX_PER_NETWORK)
+    """Vehicles per MAVLink network: vehicle k of the fleet (from 0) is on network k // N with system id k % N + 1 (as clipswarm sitl --network-size; one network up to N, as before)."""
 
     def __post_init__(self) -> None:
         validate(self)
@@ -446,10 +480,12 @@ class Fleet:
         try:
             for i, address in enumerate(addresses):
                 kind, host, port = address_parts(address)
+                network, mav_sysid = network_of(i, self.cfg.network_size)
                 try:
-                    link = Link(i + 1, host, port, signing_key, kind=kind)
+                    link = Link(i + 1, host, port, signing_key, kind=kind, network=network, mav_sysid=mav_sysid)
                 except OSError as exc:
-                    raise ConfigError(f"--fleet: {kind}:{host}:{port} (sysid {i + 1}): {exc.strerror or exc}") from exc
+                    raise ConfigError(f"--fleet: {kind}:{host}:{port} (vehicle {i + 1}: network {network} "
+                                      f"sysid {mav_sysid}): {exc.strerror or exc}") from exc
                 link.on_ack = self._on_ack
                 self.links.append(link)
             self._registered: dict[int, Any] = {}
@@ -466,8 +502,13 @@ class Fleet:
         return len(self.links)
 
     def link(self, sysid: int) -> Link:
-        """The link of system id ``sysid``."""
+        """The link of vehicle ``sysid`` (the ground station's number: the system id on one network)."""
         return self.links[sysid - 1]
+
+    @property
+    def networks(self) -> int:
+        """How many MAVLink networks the fleet spans (:func:`network_of`)."""
+        return 1 + max((link.network for link in self.links), default=0)
 
     def _register(self, links: list[Link]) -> None:
         """Keep the selector on each of ``links``' current socket (a TCP link's changes when it reconnects)."""

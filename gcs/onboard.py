@@ -35,7 +35,7 @@ from gcs.flight import Flight
 from gcs.flightdata import Event, FlightConfig, OnboardConfig, Role
 from gcs.frames import EARTH_RADIUS_M, FrameMap, show_xy_to_ne
 from gcs.ftp import FtpConfig, UploadResult, upload_fleet
-from gcs.links import Fleet, VehicleState
+from gcs.links import Fleet, LandedState, VehicleState
 from gcs.roles import DISARM, Roles
 from shows.model import Show
 from shows.skybrush import orientation_deg
@@ -139,6 +139,19 @@ class OnboardRoles(Roles):
         said = st.last_text(self._mono() - self.cfg.failsafe_text_s)
         self.event(st.sysid, "vehicle_failsafe", why + (f": {said}" if said else ""))
         return True
+
+    def _on_ground(self, i: int, st: VehicleState) -> bool:
+        """Stream mode's height rule, or the vehicle's own word: its show stage LANDED or its landed state
+        ON_GROUND, with a sanity check of its position: below ``landed_alt_m`` (the fork's SITL altitude
+        creeps 2-5 m in show mode) and still (below ``landed_speed_m_s``; falling disarmed is not down)."""
+        if super()._on_ground(i, st):
+            return True
+        s = self.status(i)
+        says = (s is not None and s.stage == sp.Stage.LANDED) or st.landed_state == LandedState.ON_GROUND
+        if not says or st.pos_ned_m is None:
+            return False
+        still = max(abs(v) for v in st.vel_ned_m_s) < self.onboard.landed_speed_m_s
+        return still and -st.pos_ned_m[2] < self.onboard.landed_alt_m
 
     def _climb(self, i: int, t: float, z: float) -> None:
         """The vehicle flies its show once its stage says PERFORMING (its own takeoff ends at

@@ -109,10 +109,12 @@ class SitlProcess:
     """``clipswarm sitl`` as a child process; ``with`` waits until it listens and stops it at the end.
 
     ``telemetry_hz`` is the stream rate the vehicles boot with: 0 (default) streams nothing unasked, as
-    stock ArduPilot, so a rehearsal exercises the ground station's stream requests."""
+    stock ArduPilot, so a rehearsal exercises the ground station's stream requests. ``network_size``: the
+    vehicles per MAVLink network (``--network-size``; None: the fleet's default, 250, as the ground station's)."""
 
     def __init__(self, show_path: Path, drones: int, cfg: RehearsalConfig, control: Path,
-                 signing_key_path: Path | None = None, telemetry_hz: float = 0.0) -> None:
+                 signing_key_path: Path | None = None, telemetry_hz: float = 0.0,
+                 network_size: int | None = None) -> None:
         self.cmd = [sys.executable, "-m", "clipswarm", "sitl", "--drones", str(drones), "--base-port",
                     str(cfg.base_port), "--show", str(show_path), "--speedup", str(cfg.speedup), "--lockstep",
                     "--faults", str(control), "--wind", str(cfg.wind_m_s), "--wind-dir", str(cfg.wind_dir_deg),
@@ -121,6 +123,8 @@ class SitlProcess:
             self.cmd += ["--fault", f"packet_loss:rate={cfg.loss:g},duration={LOSS_FOR_S:g}"]
         if signing_key_path is not None:
             self.cmd += ["--signing-key", str(signing_key_path)]
+        if network_size is not None:  # vehicles per MAVLink network: the ground station's LinkConfig.network_size
+            self.cmd += ["--network-size", str(network_size)]
         self.cfg = cfg
         self.lines: deque[str] = deque(maxlen=200)
         self.proc: subprocess.Popen | None = None

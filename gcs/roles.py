@@ -177,11 +177,15 @@ class Roles:
             self.drift_flagged[i] = False
         return False
 
+    def _on_ground(self, i: int, st: VehicleState) -> bool:
+        """Where a disarmed vehicle is taken for down: below ``ground_alt_m`` (a crashed vehicle disarms
+        while falling: only a low one is down)."""
+        return st.pos_ned_m is None or -st.pos_ned_m[2] < self.cfg.ground_alt_m
+
     def _landed_check(self, i: int, st: VehicleState, t: float) -> None:
         """Down and disarmed: DONE. Armed on the ground too long after landing: DISARM again."""
         cfg, taking_off = self.cfg, Role(self.role[i]) == Role.TAKEOFF
-        # a crashed vehicle disarms while falling: only a low one is down
-        low = st.pos_ned_m is None or -st.pos_ned_m[2] < cfg.ground_alt_m
+        low = self._on_ground(i, st)
         fresh = st.heartbeat_wall_s > st.pos_wall_s - cfg.heartbeat_fresh_s  # the armed flag is current
         if not st.armed and fresh and st.landed_state.maybe_down and low:
             if not taking_off or t - self.tl.liftoff_s[i] > cfg.takeoff_grace_s:

@@ -54,6 +54,18 @@ def refused_path(report_json: Path) -> Path:
     return report_json.with_name(report_json.stem + ".refused.json")
 
 
+def _networks(fleet: Fleet) -> dict | None:
+    """How a fleet of several MAVLink networks numbers its vehicles (None: one network, where the report's
+    ``sysid`` is each vehicle's system id)."""
+    if fleet.networks <= 1:
+        return None
+    size = fleet.cfg.network_size
+    return {"count": fleet.networks, "size": size,
+            "rule": f"the report's sysid k is vehicle k of the fleet: network (k - 1) // {size}, "
+                    f"MAVLink system id (k - 1) % {size} + 1",
+            "vehicles": [[link.sysid, link.network, link.mav_sysid] for link in fleet.links]}
+
+
 def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | None,
              flight_cfg: FlightConfig, preflight_cfg: PreflightConfig, link_cfg: LinkConfig,
              outputs: Outputs, origin_lat_lon_deg: tuple[float, float] | None = None,
@@ -77,6 +89,7 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
         beat = max(link_cfg.heartbeat_period_s / flight_cfg.speedup, 0.05)
         link_cfg = dataclasses.replace(link_cfg, ack_timeout_s=ack, heartbeat_period_s=beat)
     with Fleet(addresses, signing_key, link_cfg) as fleet:
+        networks = _networks(fleet)
         for name, value in params or []:
             failed = fleet.set_param(name, value)
             if failed:
@@ -110,6 +123,7 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
                                          "events": len(pre.events)},
                            "params_set": dict(params or []), "mode": flight_cfg.mode,
                            **({"onboard": flight.report_extra()} if isinstance(flight, OnboardFlight) else {}),
+                           **({"networks": networks} if networks else {}),
                            **(extra or {})})
     if outputs.report_json is not None:
         write_report(report, outputs.report_json)

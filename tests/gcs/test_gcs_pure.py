@@ -147,7 +147,7 @@ def test_parse_fleet() -> None:
     assert parse_fleet("udpout:127.0.0.1:14550+3") == [("127.0.0.1", 14550), ("127.0.0.1", 14551), ("127.0.0.1", 14552)]
     assert parse_fleet(["udpout:127.0.0.1:15000", "udpout:localhost:15005"]) == [("127.0.0.1", 15000),
                                                                                 ("localhost", 15005)]
-    for bad in ("udp:127.0.0.1:1", "udpout:127.0.0.1", "udpout:127.0.0.1:65535+2", "udpout:h:1+251"):
+    for bad in ("udp:127.0.0.1:1", "udpout:127.0.0.1", "udpout:127.0.0.1:65535+2", "udpout:h:1+0"):
         with pytest.raises(ConfigError, match="--fleet"):
             parse_fleet(bad)
 
