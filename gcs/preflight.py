@@ -127,18 +127,19 @@ def _wait_prearm_reasons(fleet: Fleet, wait_s: float) -> None:
 
 def run_preflight(fleet: Fleet, show: Show, config: PreflightConfig | None = None,
                   origin_lat_lon_deg: tuple[float, float] | None = None,
-                  fixed: tuple[str, ...] = (), onboard: bool = False) -> PreflightReport:
+                  fixed: tuple[str, ...] = (), onboard: bool = False, speedup: float = 1.0) -> PreflightReport:
     """Wait for telemetry from every vehicle (up to the connect timeout), then check each one, and
     raise WPNAV_SPEED_UP/DN to the show's vertical speeds (see :func:`speed_params`; not those named
     in ``fixed``, which the operator set). ``onboard``: the vehicles will fly the show themselves (see
-    :func:`gcs.autopilot.show_needs`).
+    :func:`gcs.autopilot.show_needs`). ``speedup``: show seconds per wall second of a simulated fleet;
+    below 1 the stream rates are judged per second of its time.
 
     The show frame is anchored at ``origin_lat_lon_deg``, else at the show's geodetic origin, else
     fitted to the show's homes (see :func:`gcs.frames.homes_fitted`).
     """
     cfg = config or PreflightConfig()
     n = show.drone_count
-    req = StreamRequests(fleet, show_streams(fleet.cfg.telemetry_hz))
+    req = StreamRequests(fleet, show_streams(fleet.cfg.telemetry_hz), speedup)
     req.send()
 
     def ready() -> bool:

@@ -98,7 +98,8 @@ def fly_show(show: Show, addresses: list[tuple[str, int]], signing_key: bytes | 
         onboard = flight_cfg.mode == "onboard"
         payloads = show_files(show) if onboard else []
         pre = run_preflight(fleet, show, preflight_cfg, origin_lat_lon_deg,
-                            fixed=tuple(name for name, _ in params or []), onboard=onboard)
+                            fixed=tuple(name for name, _ in params or []), onboard=onboard,
+                            speedup=flight_cfg.speedup)
         if on_preflight is not None:
             on_preflight(pre)
         if not pre.ok or pre.frame is None:

@@ -49,8 +49,12 @@ def show_streams(telemetry_hz: float) -> tuple[Stream, ...]:
 class StreamRequests:
     """Asks every vehicle for ``streams`` and remembers how each vehicle answered."""
 
-    def __init__(self, fleet: Fleet, streams: tuple[Stream, ...]) -> None:
+    def __init__(self, fleet: Fleet, streams: tuple[Stream, ...], speedup: float = 1.0) -> None:
         self.fleet, self.streams = fleet, streams
+        #: rates are judged per second of the vehicles' time where they run slower than real time (a
+        #: simulated fleet at ``speedup`` < 1: 10 Hz at 0.25x arrives as 2.5 Hz of wall time); a faster
+        #: fleet is judged per wall second, as a real one
+        self.rate_scale = min(1.0, speedup)
         #: (sysid, stream name) -> the ACK's result name when the vehicle refused the interval
         self.refused: dict[tuple[int, str], str] = {}
         self.asked_wall_s = math.inf
@@ -89,8 +93,9 @@ class StreamRequests:
         self.fleet.send_command(link.sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (s.msg_id, 1e6 / s.hz), done=done)
 
     def measure_s(self) -> float:
-        """Wall seconds of arrivals a rate is measured over: long enough for two messages of the slowest stream."""
-        return max(2.0 / s.need_hz for s in self.streams if s.need_hz > 0)
+        """Wall seconds of arrivals a rate is measured over: long enough for two messages of the slowest stream
+        (of the vehicles' time: longer for a fleet slower than real time)."""
+        return max(2.0 / s.need_hz for s in self.streams if s.need_hz > 0) / self.rate_scale
 
     def measurable_at(self, link: Link) -> float:
         """Wall time from which ``link``'s rates can be judged: ``measure_s`` after the later of the
@@ -152,7 +157,7 @@ def stream_problems(req: StreamRequests, link: Link, now_wall_s: float | None = 
     warnings: list[str] = []
     window = req.measure_s()
     for s in req.streams:
-        got = rate_hz(link, s.name, window, now_wall_s)
+        got = rate_hz(link, s.name, window, now_wall_s) / req.rate_scale
         heard = bool(link.state.arrivals.get(s.name))
         short = (got < s.need_hz) if s.need_hz > 0 else not heard
         if not short:
