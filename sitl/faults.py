@@ -24,7 +24,10 @@ KINDS = ("link_loss", "packet_loss", "motor", "gps_glitch", "gust", "crash")
 
 @dataclass(frozen=True)
 class Fault:
-    """One injected fault. ``sysid`` None = every vehicle; ``at_s`` None = now (simulated seconds)."""
+    """One injected fault. ``sysid`` None = every vehicle; ``at_s`` None = now (simulated seconds).
+
+    ``sysid`` is the vehicle's number in the fleet (index + 1): its system id on a fleet of one MAVLink
+    network; on several (``--network-size``) vehicle 251 is network 1's sysid 1 and is named 251 here."""
 
     kind: str
     sysid: int | None = None

@@ -74,8 +74,11 @@ class Events:
 class Vehicle:
     """Flight logic of one quad on top of its JSBSim dynamics."""
 
-    def __init__(self, sysid: int, cfg: VehicleConfig, dyn: QuadDynamics, home_ne_m: tuple[float, float]) -> None:
+    def __init__(self, sysid: int, cfg: VehicleConfig, dyn: QuadDynamics, home_ne_m: tuple[float, float],
+                 number: int | None = None) -> None:
+        #: the MAVLink system id (unique on its network); ``number``: the fleet's own, unique across networks
         self.sysid = sysid
+        self.number = sysid if number is None else number
         self.cfg = cfg
         self.dyn = dyn
         self.ctrl = CascadeController(cfg, dyn.gravity_m_s2)
@@ -123,7 +126,7 @@ class Vehicle:
         self._slow_dt = 0.0
         self._gps_noise = (0.0, 0.0, 0.0)
         self._next_prearm_text_s = PREARM_REPEAT_S
-        self._rng = random.Random(sysid)  # deterministic per vehicle
+        self._rng = random.Random(self.number)  # deterministic per vehicle
         #: the GPS clock: UNIX time at vehicle time 0 (the World sets it; SimConfig.gps_epoch_unix_s)
         self.gps_epoch_unix_s = 0.0
         self.apply_wind()
