@@ -48,6 +48,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--udp-client", action="store_true",
                    help="vehicle i sends to HOST:(BASE_PORT + i) from boot instead of listening there, as ArduPilot "
                    "SITL's --serial0 udpclient: (fly it with --fleet udpin:HOST:BASE_PORT+N)")
+    p.add_argument("--tcp-client", action="store_true",
+                   help="vehicle i connects over TCP to HOST:(BASE_PORT + i) instead of listening there, as ArduPilot "
+                   "SITL's --serial0 tcpclient: (fly it with --fleet tcpin:HOST:BASE_PORT+N); it tries again every "
+                   "second until the GCS listens and after the GCS closed (ArduPilot connects once: docs/sitl.md)")
     p.add_argument("--speedup", type=float, default=f.speedup,
                    help="simulated seconds per wall second; 0 = as fast as possible")
     p.add_argument("--lockstep", action="store_true", help="all workers advance frame by frame together")
@@ -168,6 +172,7 @@ def _config(args: argparse.Namespace) -> tuple[FleetConfig, list[tuple[float, fl
         state_dir = str(args.signing_state or default_state_dir())
         check_state_dir(state_dir)
     cfg = FleetConfig(drones=args.drones, base_port=args.base_port, host=args.host, udp_client=args.udp_client,
+                      tcp_client=args.tcp_client,
                       speedup=args.speedup,
                       lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
                       duration_s=args.duration, origin=origin, vehicle=vcfg, signing_state_dir=state_dir,
@@ -275,8 +280,9 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:
             print(f"clipswarm sitl: {exc}", file=sys.stderr)
             return 2
         last = cfg.base_port + cfg.drones - 1
-        say(f"{cfg.drones} vehicles on udp {cfg.host}:{cfg.base_port}-{last} (sysid 1-{cfg.drones}"
-            f"{'; sending to those ports' if cfg.udp_client else ''}), "
+        say(f"{cfg.drones} vehicles on {'tcp' if cfg.tcp_client else 'udp'} {cfg.host}:{cfg.base_port}-{last} "
+            f"(sysid 1-{cfg.drones}{'; sending to those ports' if cfg.udp_client else ''}"
+            f"{'; connecting to those ports' if cfg.tcp_client else ''}), "
             f"{len(fleet.workers)} workers, speedup {cfg.speedup or 'max'}{', lock-step' if cfg.lockstep else ''}, "
             f"signing {'on' if key else 'off'}, pid {os.getpid()}, worker pids "
             f"{[w.process.pid for w in fleet.workers]}")

@@ -3,10 +3,14 @@
 Contract (docs/sitl.md): the vehicle listens (udpin) on ``host:port`` and answers every peer that sent
 it a valid (and, with a key, correctly signed) message in the last ``PEER_TIMEOUT_S``; it sends nothing
 until some client has spoken. Each UDP datagram is parsed on its own; garbage is counted, never fatal.
+Or, as ArduPilot SITL's ``--serial0`` options: ``udp_client`` (udpclient:, sends to host:port from boot),
+``tcp_server`` (tcp:, one GCS connects) or ``tcp_client`` (tcpclient:, connects to a GCS listening on
+host:port, trying again every ``TCP_RETRY_S`` while it does not and after it closed).
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import random
 import socket
@@ -67,6 +71,9 @@ class Counters:
     send_errors: int = 0
     by_type: dict[str, int] = field(default_factory=dict)
 
+
+#: tcp_client: seconds between connection attempts while no GCS listens (or after it went away)
+TCP_RETRY_S = 1.0
 
 #: frames are packed into datagrams of at most this many bytes (as ArduPilot does on UDP)
 DATAGRAM_BYTES = 1200
@@ -134,14 +141,26 @@ class Endpoint:
 
     def __init__(self, vehicle: Vehicle, port: int, host: str = "127.0.0.1", signing_key: bytes | None = None,
                  signing_state_dir: str | Path | None = None, udp_client: bool = False,
-                 tcp_server: bool = False) -> None:
+                 tcp_server: bool = False, tcp_client: bool = False) -> None:
+        if udp_client + tcp_server + tcp_client > 1:
+            raise ValueError("an endpoint is one of udp_client, tcp_server, tcp_client (or a UDP server)")
         self.vehicle = vehicle
         self.port = port
-        #: tcp_server: as ArduPilot SITL's --serial0 tcp:PORT, one GCS connects (a GCS's tcp:HOST:PORT)
-        self.tcp = tcp_server
-        #: the accepted TCP connection (tcp_server), else None
+        self.host = host
+        #: tcp_server: as ArduPilot SITL's --serial0 tcp:PORT, one GCS connects (a GCS's tcp:HOST:PORT);
+        #: tcp_client: as --serial0 tcpclient:HOST:PORT, we connect to a GCS listening there (its tcpin:)
+        self.tcp = tcp_server or tcp_client
+        self.tcp_client = tcp_client
+        #: the TCP connection (accepted, or ours once connected), else None
         self.conn: socket.socket | None = None
-        if tcp_server:
+        #: tcp_client: a connection attempt is in progress on ``sock``; the next attempt not before this (wall s)
+        self._connecting = False
+        self._next_try_s = 0.0
+        #: tcp_client: connections made (the first and every reconnection)
+        self.connects = 0
+        if tcp_client:
+            self.sock = self._new_client_socket()
+        elif tcp_server:
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             self.sock.bind((host, port))
@@ -153,9 +172,9 @@ class Endpoint:
             # listening there with udpin:) from a port of our own; otherwise listen on HOST:PORT
             self.sock.bind((host, 0) if udp_client else (host, port))
         self.sock.setblocking(False)
-        #: a peer that is always sent to and never expires (udp_client), else None
-        self.fixed_peer: tuple[str, int] | None = (host, port) if udp_client else None
-        self.peers: list[tuple[str, int]] = [self.fixed_peer] if self.fixed_peer else []
+        #: a peer that is always sent to and never expires (udp_client; tcp_client while connected), else None
+        self.fixed_peer: tuple[str, int] | None = (host, port) if udp_client or tcp_client else None
+        self.peers: list[tuple[str, int]] = [self.fixed_peer] if self.fixed_peer and udp_client else []
         self._peer_seen: dict[tuple[str, int], float] = {}
         self.link_down = False
         #: probability of dropping each datagram in and out (packet_loss fault); deterministic per vehicle
@@ -249,7 +268,7 @@ class Endpoint:
             self.save_signing_state(force=self.store is not None and self.store.dirty)
         finally:
             self._drop_conn()
-            self.sock.close()
+            self.sock.close()  # (tcp_client: the socket of a connection attempt, or the closed connection)
 
     def _drop_conn(self) -> None:
         if self.conn is not None:
@@ -257,6 +276,8 @@ class Endpoint:
             self.conn = None
             self.peers.clear()
             self._peer_seen.clear()
+            if self.tcp_client:  # the GCS went away: try again TCP_RETRY_S from now
+                self._next_try_s = time.monotonic() + TCP_RETRY_S
 
     # ------------------------------------------------------------------ receive
     def poll(self) -> None:
@@ -278,17 +299,58 @@ class Endpoint:
             self._datagram(data, addr)
             self.out.flush()
 
+    def _new_client_socket(self) -> socket.socket:
+        """A fresh non-blocking TCP socket with a connection to host:port under way (tcp_client)."""
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setblocking(False)
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._next_try_s = time.monotonic() + TCP_RETRY_S
+        code = s.connect_ex((self.host, self.port))
+        self._connecting = code in (0, errno.EINPROGRESS, errno.EWOULDBLOCK)
+        if not self._connecting:
+            s.close()  # refused at once: the next attempt makes a new socket
+        return s
+
+    def _client_step(self) -> None:
+        """tcp_client: finish a connection attempt, or start the next one once TCP_RETRY_S has passed.
+        ArduPilot 4.5.7's tcpclient: connects once at boot (exits when nobody listens) and never again
+        after the GCS closes; ours keeps trying, so a fleet and its GCS can start in either order."""
+        if self._connecting:
+            s = self.sock
+            if s.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR) == 0:
+                try:
+                    peer, me = s.getpeername(), s.getsockname()
+                except OSError:
+                    if time.monotonic() < self._next_try_s:
+                        return  # still connecting
+                    peer = me = None
+                if peer is not None and peer != me:  # (a port connected to itself is nobody)
+                    self._connecting = False
+                    self.conn, self._conn_addr = s, (self.host, self.port)
+                    self.mav.buf, self.mav.buf_index = bytearray(), 0
+                    self.peers[:] = [(self.host, self.port)]
+                    self.connects += 1
+                    return
+            self._connecting = False
+            s.close()
+        if time.monotonic() >= self._next_try_s:
+            self.sock = self._new_client_socket()
+
     def _poll_tcp(self) -> None:
-        try:
-            conn, addr = self.sock.accept()
-        except (BlockingIOError, InterruptedError):
-            pass
-        else:  # a new GCS replaces the old one (ArduPilot's SITL serves one at a time too)
-            self._drop_conn()
-            conn.setblocking(False)
-            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self.conn, self._conn_addr = conn, addr
-            self.mav.buf, self.mav.buf_index = bytearray(), 0
+        if self.tcp_client:
+            if self.conn is None:
+                self._client_step()
+        else:
+            try:
+                conn, addr = self.sock.accept()
+            except (BlockingIOError, InterruptedError):
+                pass
+            else:  # a new GCS replaces the old one (ArduPilot's SITL serves one at a time too)
+                self._drop_conn()
+                conn.setblocking(False)
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self.conn, self._conn_addr = conn, addr
+                self.mav.buf, self.mav.buf_index = bytearray(), 0
         while self.conn is not None:
             try:
                 data = self.conn.recv(65536)

@@ -36,6 +36,9 @@ class FleetConfig:
     #: vehicle i sends to host:(base_port + i) from boot, where a GCS listens (``udpin:``), as ArduPilot
     #: SITL's ``--serial0 udpclient:127.0.0.1:PORT``; False: it listens there (a GCS's ``udpout:``)
     udp_client: bool = False
+    #: vehicle i connects to host:(base_port + i), where a GCS listens (``tcpin:``), as ArduPilot SITL's
+    #: ``--serial0 tcpclient:127.0.0.1:PORT`` (trying again every second until it does, and after it closed)
+    tcp_client: bool = False
     #: simulated seconds per wall second; 0 = as fast as the CPU allows
     speedup: float = 1.0
     #: workers wait for each other every SimConfig.frame_s, so every vehicle shares one simulated clock
@@ -65,12 +68,15 @@ def make_specs(cfg: FleetConfig, homes: list[tuple[float, float]] | None) -> lis
     """Vehicle i: port base + i, sysid i + 1, home from ``homes`` or the grid."""
     if not 1 <= cfg.drones <= MAX_VEHICLES:
         raise ConfigError(f"--drones must be 1..{MAX_VEHICLES}, got {cfg.drones}")
+    if cfg.udp_client and cfg.tcp_client:
+        raise ConfigError("--udp-client and --tcp-client: choose one")
     if cfg.base_port < 1024 or cfg.base_port + cfg.drones - 1 > 65535:
         raise ConfigError(f"ports {cfg.base_port}..{cfg.base_port + cfg.drones - 1} are out of range")
     if homes is not None and len(homes) < cfg.drones:
         raise ConfigError(f"{len(homes)} homes for {cfg.drones} drones")
     homes = homes or grid_homes(cfg.drones, cfg.spacing_m)
-    return [VehicleSpec(i, i + 1, cfg.base_port + i, homes[i], cfg.udp_client) for i in range(cfg.drones)]
+    return [VehicleSpec(i, i + 1, cfg.base_port + i, homes[i], cfg.udp_client, tcp_client=cfg.tcp_client)
+            for i in range(cfg.drones)]
 
 
 # ---------------------------------------------------------------------- worker process

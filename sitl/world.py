@@ -34,6 +34,8 @@ class VehicleSpec:
     udp_client: bool = False
     #: True: a TCP server on ``port`` for one GCS (ArduPilot SITL's ``--serial0 tcp:PORT``; a GCS's ``tcp:``)
     tcp_server: bool = False
+    #: True: connect to a GCS listening on ``port`` (``--serial0 tcpclient:127.0.0.1:PORT``; a GCS's ``tcpin:``)
+    tcp_client: bool = False
 
 
 class SimulatedCrash(RuntimeError):
@@ -101,7 +103,7 @@ class World:
                 v.gps_epoch_unix_s = self.gps_epoch_unix_s
                 try:
                     ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client,
-                                  spec.tcp_server)
+                                  spec.tcp_server, spec.tcp_client)
                 except OSError as exc:
                     raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
                                       f"{exc.strerror or exc}") from exc
@@ -109,7 +111,8 @@ class World:
                 self.endpoints[spec.sysid] = ep
                 if ep.tcp:
                     self._tcp.append(ep)
-                self.sel.register(ep.sock, selectors.EVENT_READ, ep)
+                if not ep.tcp_client:  # a client's socket changes with every attempt: it is polled every step
+                    self.sel.register(ep.sock, selectors.EVENT_READ, ep)
         except BaseException:
             self.close()
             raise
@@ -124,8 +127,9 @@ class World:
     def step(self) -> None:
         """Handle waiting datagrams, then advance every live vehicle by one physics step."""
         ready = [key.data for key, _ in self.sel.select(0)]
-        # a TCP endpoint's selector entry is its listener: its connection is read on every step
-        ready += [ep for ep in self._tcp if ep.conn is not None and ep not in ready]
+        # a TCP endpoint's selector entry is its listener: its connection is read on every step (a client's
+        # too, connected or not: it is trying to connect)
+        ready += [ep for ep in self._tcp if (ep.conn is not None or ep.tcp_client) and ep not in ready]
         for ep in ready:
             sysid = ep.vehicle.sysid
             try:

@@ -13,12 +13,14 @@ from sitl.world import VehicleSpec, World
 class SitlThread:
     """Vehicles sysid 1..n on ports base..base+n-1 with homes (north, east); ``with`` starts and stops them.
     ``udp_client``: the vehicles send to those ports (a GCS listens, ``udpin:``) as ArduPilot SITL's
-    ``--serial0 udpclient:``; ``tcp_server``: each serves TCP on its port (``--serial0 tcp:``, a GCS's ``tcp:``)."""
+    ``--serial0 udpclient:``; ``tcp_server``: each serves TCP on its port (``--serial0 tcp:``, a GCS's ``tcp:``);
+    ``tcp_client``: each connects to its port, where a GCS listens (``--serial0 tcpclient:``, a GCS's ``tcpin:``)."""
 
     def __init__(self, homes_ne_m: list[tuple[float, float]], base_port: int, speedup: float = 4.0,
                  signing_key: bytes | None = None, vehicle: VehicleConfig | None = None,
-                 first_sysid: int = 1, udp_client: bool = False, tcp_server: bool = False) -> None:
-        specs = [VehicleSpec(i, first_sysid + i, base_port + i, h, udp_client, tcp_server)
+                 first_sysid: int = 1, udp_client: bool = False, tcp_server: bool = False,
+                 tcp_client: bool = False) -> None:
+        specs = [VehicleSpec(i, first_sysid + i, base_port + i, h, udp_client, tcp_server, tcp_client)
                  for i, h in enumerate(homes_ne_m)]
         self.world = World(specs, vehicle_cfg=vehicle or VehicleConfig(), signing_key=signing_key)
         self.speedup = speedup
