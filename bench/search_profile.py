@@ -5,13 +5,15 @@ For each word the whole per-word pipeline (colour, anchor, search) runs as shipp
 formations, CLIP's pick for a word the library lacks), α-shapes / α_f (``contours``), penalties
 (legibility and trust-region masks), rendering (``masks``), the scorer's forward pass (``encode``),
 the similarity products, the operators (``next_population``: variations, α_f of the best), and the
-rest (bookkeeping and Python overhead) as the wall time left over. ``--overlap`` runs each word
-again with the objective's render thread on, for comparison.
+rest (bookkeeping and Python overhead) as the wall time left over. The model runs on the scorer's
+encoder threads while the search works out the next chunk, so "scorer forward" is the time the
+search waits for it, and the parts add up to the wall time.
 
-Then the bare encoder (``Scorer.encode_images`` on the word's own evaluated formations, rendered
-beforehand, in batches of the scorer's size) gives the time the model alone needs for the same
-evaluations: pipeline ÷ bare encoder = bare seconds / search seconds (1.0: the search costs nothing
-but the model; above 1: the cache spared encodes).
+Then the bare encoder (``Scorer.encode_masks``, the search's own path, on the word's own evaluated
+formations, rendered beforehand, in the search's chunks) gives the time the model alone needs for the
+same evaluations: pipeline ÷ bare encoder = bare seconds / search seconds (1.0: the search costs
+nothing but the model; above 1: the cache spared encodes). ``--threads 1`` runs everything as one
+torch pass with torch's own threads (the encoder before the encoder threads), for comparison.
 
     .venv/bin/python bench/search_profile.py --words 4
     .venv/bin/python bench/search_profile.py --words 4 --library 0 --min-gap 0 --trust-iou 0   # the paper's settings
@@ -32,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import planner.search as search_mod  # noqa: E402
 import planner.shape as shape_mod  # noqa: E402
 from planner.alpha import contour_rings  # noqa: E402
-from planner.render import contour_masks, masks_to_images  # noqa: E402
+from planner.render import contour_masks  # noqa: E402
 from planner.scorers import create_scorer  # noqa: E402
 from planner.search import SearchConfig  # noqa: E402
 from planner.training.dataset import PAPER_WORDS  # noqa: E402
@@ -54,8 +56,7 @@ LABELS = {
 class Instrument:
     """Times the pipeline's parts by wrapping them (a bench may; the library stays unaware)."""
 
-    def __init__(self, overlap: bool) -> None:
-        self.overlap = overlap
+    def __init__(self) -> None:
         self.clock: dict[str, float] = {}
         self.evaluated: list[tuple[np.ndarray, np.ndarray]] = []
         self.search_s = 0.0
@@ -81,7 +82,6 @@ class Instrument:
         search_mod.next_population = self.timed("operators", search_mod.next_population)
 
         def objective_factory(*a, **k):
-            k["overlap"] = self.overlap
             if "trust_iou" in k:  # the search's own objective (the anchor pick's passes no trust region)
                 objective = real_objective(*a, **k)
 
@@ -119,9 +119,9 @@ class Instrument:
          search_mod.next_population, shape_mod.run_search, shape_mod.EmbeddingCache) = self.saved
 
 
-def run_word(scorer, word: str, cfg: SearchConfig, seed: int, overlap: bool):
+def run_word(scorer, word: str, cfg: SearchConfig, seed: int):
     """One word through ``search_shape_outcome``: (wall s, instrument, outcome)."""
-    with Instrument(overlap) as inst:
+    with Instrument() as inst:
         t = time.perf_counter()
         _, outcome = shape_mod.search_shape_outcome(word, scorer, cfg, seed, timings=inst.clock)
         wall = time.perf_counter() - t
@@ -129,19 +129,19 @@ def run_word(scorer, word: str, cfg: SearchConfig, seed: int, overlap: bool):
 
 
 def bare_encoder_s(scorer, evaluated: list[tuple[np.ndarray, np.ndarray]], rgb, rounds: int) -> float:
-    """Seconds ``encode_images`` takes for the word's evaluated formations (rendered beforehand),
+    """Seconds ``encode_masks`` takes for the word's evaluated formations (rendered beforehand),
     in the chunks the search scores them in; the median of ``rounds``."""
     step = scorer.batch_size
     batches = []
     for points, alphas in evaluated:
         for i in range(0, len(points), step):
             rings = contour_rings(points[i : i + step], alphas[i : i + step])
-            batches.append(masks_to_images(contour_masks(rings, scorer.image_size), rgb))
+            batches.append(contour_masks(rings, scorer.image_size))
     times = []
     for _ in range(rounds):
         t = time.perf_counter()
         for b in batches:
-            scorer.encode_images(b)
+            scorer.encode_masks(b, rgb)
         times.append(time.perf_counter() - t)
     return float(np.median(times))
 
@@ -158,27 +158,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--library", type=int, default=SearchConfig.library)
     ap.add_argument("--trust-iou", type=float, default=SearchConfig.trust_iou)
     ap.add_argument("--rounds", type=int, default=3, help="rounds of the bare encoder per word (median)")
-    ap.add_argument("--overlap", action="store_true", help="also run each word with the render thread on")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="encoder threads (Scorer.workers); 0: one per torch thread, 1: one torch pass")
     args = ap.parse_args(argv)
 
     words = args.word_list.split(",") if args.word_list else list(PAPER_WORDS[: args.words])
     cfg = SearchConfig(population=args.population, iterations=args.iterations, min_gap=args.min_gap,
                        library=args.library, trust_iou=args.trust_iou)
     scorer = create_scorer(args.scorer)
+    scorer.workers = args.threads
     import torch
 
-    print(f"scorer {scorer.id} on {scorer.device} ({torch.get_num_threads()} threads), batch {scorer.batch_size}; "
+    print(f"scorer {scorer.id} on {scorer.device} ({torch.get_num_threads()} torch threads, "
+          f"{scorer.encoder_threads()} encoder threads), batch {scorer.batch_size}; "
           f"N={cfg.population}, {cfg.iterations} iterations, library={cfg.library}, min_gap={cfg.min_gap}, "
           f"trust_iou={cfg.trust_iou}, seed={args.seed}")
     shape_mod.search_shape_outcome(words[0], scorer, SearchConfig(population=64, iterations=2, n_best=8,
                                    library=cfg.library, min_gap=cfg.min_gap, trust_iou=cfg.trust_iou), 0)  # warm-up
     total = dict.fromkeys((*STAGES, "rest"), 0.0)
-    wall_sum = search_sum = bare_sum = thread_sum = 0.0
+    wall_sum = search_sum = bare_sum = 0.0
     evals = encoded = 0
     print(f"\n{'word':<12}{'word s':>8}{'search s':>10}{'evals':>7}{'encoded':>9}{'bare enc s':>11}{'pipe/bare':>10}"
-          + (f"{'thread s':>10}" if args.overlap else ""))
+)
     for word in words:
-        wall, inst, outcome = run_word(scorer, word, cfg, args.seed, overlap=False)
+        wall, inst, outcome = run_word(scorer, word, cfg, args.seed)
         for stage in STAGES:
             total[stage] += inst.clock.get(stage, 0.0)
         inner = sum(inst.clock.get(s, 0.0) for s in ("contours", "penalties", "masks", "encode", "similarity"))
@@ -193,11 +196,6 @@ def main(argv: list[str] | None = None) -> int:
         encoded += n_encoded
         line = (f"{word:<12}{wall:8.2f}{inst.search_s:10.2f}{outcome.evaluations:7d}{n_encoded:9d}"
                 f"{bare:11.2f}{bare / inst.search_s:10.2f}")
-        if args.overlap:  # the same search with the render thread on, for comparison
-            threaded, live, outcome2 = run_word(scorer, word, cfg, args.seed, overlap=True)
-            assert np.array_equal(outcome2.points, outcome.points) and outcome2.score == outcome.score
-            thread_sum += live.search_s
-            line += f"{live.search_s:10.2f}"
         print(line, flush=True)
     n = len(words)
     print(f"\nwhere a word's time goes (mean per word, {wall_sum / n:.2f} s):")
@@ -207,8 +205,6 @@ def main(argv: list[str] | None = None) -> int:
           f"({encoded} of {evals} evaluations encoded, the rest from the cache)")
     print(f"bare encoder on the same evaluations: {bare_sum / n:.2f} s per word, {evals / bare_sum:.0f} images/s; "
           f"pipeline / bare encoder = {bare_sum / search_sum:.2f}")
-    if args.overlap:
-        print(f"with the render thread (overlap on): search {thread_sum / n:.2f} s per word")
     return 0
 
 

@@ -310,6 +310,90 @@ def _alpha_limit(tri: Triangulation) -> float:
     return float(1.0 / tri.radii[order[0]])
 
 
+def _alpha_limits(tris: list[Triangulation]) -> np.ndarray:
+    """:func:`_alpha_limit` of many triangulations at once: (B,) float64, the same numbers. The
+    necessary conditions are counted for every candidate α of every formation together (formations
+    of one point count in groups), each from what changes where: a vertex stays used while the cut
+    is at or before its last triangle, an edge is on the boundary between its first triangle's cut
+    and its last's; the confirmations are batched (:func:`_simple_polygons`)."""
+    out = np.empty(len(tris))
+    by_n: dict[int, list[int]] = {}
+    for i, t in enumerate(tris):
+        by_n.setdefault(len(t.points), []).append(i)
+    for n_pts, members in by_n.items():
+        for lo in range(0, len(members), 256):
+            idx = members[lo : lo + 256]
+            out[idx] = _alpha_limits_of([tris[i] for i in idx], n_pts)
+    return out
+
+
+def _alpha_limits_of(group: list[Triangulation], n: int) -> np.ndarray:
+    """:func:`_alpha_limits` of triangulations of ``n`` points each."""
+    b = len(group)
+    n_tri = np.array([len(t.simplices) for t in group])
+    t_max = int(n_tri.max())
+    width = t_max + 1
+    k = np.arange(t_max)
+    real = k[None, :] < n_tri[:, None]
+    rows, cols = np.nonzero(real)
+    radii = np.full((b, t_max), -np.inf)  # padding sorts last
+    radii[rows, cols] = np.concatenate([t.radii for t in group])
+    raw = np.full((b, t_max, 3), n, dtype=np.int64)  # padding: vertex n, of no real triangle
+    raw[rows, cols] = np.concatenate([t.simplices for t in group])
+    order = np.argsort(-radii, axis=1, kind="stable")  # largest circumradius first: cut k keeps simp[k:]
+    rs = np.take_along_axis(radii, order, axis=1)
+    simp = np.take_along_axis(raw, order[..., None], axis=1)
+    valid = real.copy()  # a candidate cut: where the radius changes (ties go together)
+    valid[:, 1:] &= rs[:, 1:] != rs[:, :-1]
+    tri_f = np.broadcast_to(np.arange(b)[:, None, None], simp.shape)[real].ravel()
+    tri_k = np.broadcast_to(k[None, :, None], simp.shape)[real].ravel()
+    # the last triangle using each vertex: the vertex is used while the cut is at or before it
+    last = np.full((b, n + 1), -1, dtype=np.int64)
+    np.maximum.at(last, (tri_f, simp[real].ravel()), tri_k)
+    last[:, n] = -1
+    # edges (formation, u < v) with their first and last triangle
+    nxt = np.roll(simp, -1, axis=2)
+    key = (tri_f * (n + 1) + np.minimum(simp, nxt)[real].ravel()) * (n + 1) + np.maximum(simp, nxt)[real].ravel()
+    by_key = np.argsort(key, kind="stable")
+    key, at = key[by_key], tri_k[by_key]
+    first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    final = np.r_[first[1:], len(key)] - 1
+    t1, t2, shared = at[first], at[final], final > first
+    e_f, e_u, e_v = key[first] // ((n + 1) * (n + 1)), (key[first] // (n + 1)) % (n + 1), key[first] % (n + 1)
+    # a shared edge is on the boundary for t1 < k <= t2, an edge of one triangle for k <= t1
+    lo, hi = np.where(shared, t1 + 1, 0), t2
+    ends = np.concatenate([e_f * (n + 1) + e_u, e_f * (n + 1) + e_v]) * width
+    steps = np.bincount(np.concatenate([ends + np.tile(lo, 2), ends + np.tile(hi, 2) + 1]),
+                        weights=np.repeat([1.0, -1.0], 2 * len(lo)), minlength=b * (n + 1) * width)
+    degree = np.cumsum(steps.reshape(b, n + 1, width), axis=2)[:, :, :t_max]
+    pinch_free = ((degree == 0) | (degree == 2)).all(axis=1)  # every vertex on 0 or 2 boundary edges
+
+    def at_or_after(f: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """(b, t_max): how many of the items (formation ``f``, ``value``) have value >= k."""
+        keep = value >= 0
+        counts = np.bincount(f[keep] * width + value[keep], minlength=b * width).reshape(b, width)
+        return np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, :t_max]
+
+    used = at_or_after(np.repeat(np.arange(b), n + 1), last.ravel())
+    euler = used - at_or_after(e_f, t2) + (n_tri[:, None] - k[None, :])
+    vertex_of = np.stack([t.vertex_of for t in group])
+    covered = k[None, :] <= np.take_along_axis(last, vertex_of, axis=1).min(axis=1)[:, None]
+    ok = valid & covered & pinch_free & (euler == 1)
+    # confirm from the largest α down, every formation's next candidate at once
+    result = 1.0 / rs[:, 0]
+    cands = [np.flatnonzero(ok[f])[::-1].tolist() for f in range(b)]
+    todo = [f for f in range(b) if cands[f]]
+    while todo:
+        cuts = [cands[f].pop(0) for f in todo]
+        loops = _simple_polygons([group[f] for f in todo], [simp[f, c : n_tri[f]] for f, c in zip(todo, cuts, strict=True)])
+        for f, c, loop in zip(todo, cuts, loops, strict=True):
+            if loop is not None:
+                result[f] = 1.0 / rs[f, c]
+                cands[f] = []
+        todo = [f for f in todo if cands[f]]
+    return result
+
+
 def alpha_shape_rings(points: np.ndarray, alpha: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Outer rings and hole rings (each (K, 2) float64) of the α-shape of ``points`` at ``alpha``
     (at α = :data:`ORDERED`, the ordered polygon alone, when it is simple)."""
@@ -444,21 +528,15 @@ def simple_rings(points: np.ndarray) -> np.ndarray:
     area = 0.5 * (np.einsum("bi,bi->b", x[:, :-1], y[:, 1:]) - np.einsum("bi,bi->b", y[:, :-1], x[:, 1:])
                   + x[:, -1] * y[:, 0] - y[:, -1] * x[:, 0])
 
+    ax, ay = np.ascontiguousarray(x), np.ascontiguousarray(y)
+    dx, dy = c[..., 0] - ax, c[..., 1] - ay
+    # is_simple_ring's orientations, every edge e against every point f: (B, K, K); edge f's end points
+    # are points f and f + 1, so o * roll(o) <= 0 is its o1 * o2 <= 0 (the same products, to the bit)
+    o = dx[:, :, None] * (ay[:, None, :] - ay[:, :, None]) - dy[:, :, None] * (ax[:, None, :] - ax[:, :, None])
+    straddle = (o * np.roll(o, -1, axis=2)) <= 0
     i, j = np.triu_indices(k, 2)
     far = (j - i) != k - 1  # first and last edge share a vertex
-    i, j = i[far], j[far]
-    ax, ay, cx, cy = (np.ascontiguousarray(v) for v in (a[..., 0], a[..., 1], c[..., 0], c[..., 1]))
-    dx, dy = cx - ax, cy - ay
-
-    def straddles(e: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Whether the end points of edges ``f`` lie on both sides of (or on) edges ``e`` (B, pairs)."""
-        ex, ey, px, py = dx[:, e], dy[:, e], ax[:, e], ay[:, e]
-        o1 = ex * (ay[:, f] - py) - ey * (ax[:, f] - px)
-        o2 = ex * (cy[:, f] - py) - ey * (cx[:, f] - px)
-        return o1 * o2 <= 0
-
-    # is_simple_ring's o1 * o2 <= 0 and its transpose, for the pairs it reads
-    crossing = (straddles(i, j) & straddles(j, i)).any(axis=1)
+    crossing = (straddle & straddle.transpose(0, 2, 1))[:, i[far], j[far]].any(axis=1)
     simple = ~crossing & (np.abs(area) >= 1e-9)
     for n in np.flatnonzero(np.abs(np.abs(area) - 1e-9) < 1e-12):  # exact test where the band is in doubt
         simple[n] = is_simple_ring(points[n])
@@ -473,21 +551,6 @@ def ordered_rings(points: np.ndarray) -> list[np.ndarray | None]:
     for p, s in zip(points, simple, strict=True):
         out.append(None if not s else (p if signed_area(p) > 0 else p[::-1]))
     return out
-
-
-def _exact_contour(tri: Triangulation | None, alpha: float) -> tuple[np.ndarray | None, float | None]:
-    """:func:`contour_ring` of one triangulated formation at ``alpha`` >= 0 and, where it was needed
-    (α split the shape), α_f: (ring, α_f or ``None``)."""
-    if tri is None:
-        return None, 0.0
-    loop = _simple_polygon(tri, kept_triangles(tri, alpha))
-    if loop is not None:
-        return tri.points[loop], None
-    a_f = _alpha_limit(tri)
-    loop = _simple_polygon(tri, kept_triangles(tri, a_f))
-    if loop is None:  # cannot happen (see _contour_loop)
-        return tri.points[boundary_loops(tri.simplices)[0]], a_f
-    return tri.points[loop], a_f
 
 
 def _contour_rings(
@@ -510,15 +573,24 @@ def _contour_rings(
     extras: dict[int, tuple[Triangulation | None, float | None]] = {}
     tris = triangulate_many([points[n] for n in rest])
     have = [i for i, t in enumerate(tris) if t is not None]
-    # the shape at α itself, for all of them at once; where it is no simple polygon: α_f (_exact_contour)
+    # the shape at α itself, for all of them at once; where it is no simple polygon: the shape at α_f
     loops = _simple_polygons([tris[i] for i in have], [kept_triangles(tris[i], float(alphas[rest[i]])) for i in have])  # type: ignore[misc, arg-type]
     at_alpha = dict(zip(have, loops, strict=True))
+    split = [i for i in have if at_alpha[i] is None]
+    split_tris: list[Triangulation] = [tris[i] for i in split]  # type: ignore[misc]
+    limits = _alpha_limits(split_tris) if split else np.zeros(0)
+    at_limit = dict(zip(split, _simple_polygons(split_tris, [kept_triangles(t, float(a)) for t, a in zip(split_tris, limits, strict=True)]), strict=True))
+    limit_of = dict(zip(split, limits.tolist(), strict=True))
     for k, (n, tri) in enumerate(zip(rest, tris, strict=True)):
-        loop = at_alpha.get(k)
-        if tri is not None and loop is not None:
-            out[n], a_f = tri.points[loop], None
+        a_f: float | None = None
+        if tri is None:
+            out[n], a_f = None, 0.0
+        elif at_alpha[k] is not None:
+            out[n] = tri.points[at_alpha[k]]
         else:
-            out[n], a_f = _exact_contour(tri, float(alphas[n]))
+            a_f, loop = limit_of[k], at_limit[k]
+            # (None cannot happen: α_f is at most the convex hull's α, always simple; see _contour_loop)
+            out[n] = tri.points[loop if loop is not None else boundary_loops(tri.simplices)[0]]
         extras[n] = (tri, a_f)
     return out, extras
 
@@ -576,7 +648,14 @@ class ContourMemo:
         todo = [n for n, k in enumerate(keys) if k not in self._alpha_f and k not in self._tri]
         for n, tri in zip(todo, triangulate_many([points[n] for n in todo]), strict=True):
             self._tri[keys[n]] = tri
-        return np.array([self.alpha_limit(p) for p in points], dtype=np.float64)
+        fresh = list(dict.fromkeys(k for k in keys if k not in self._alpha_f))
+        for k in fresh:
+            if self._tri[k] is None:
+                self._alpha_f[k] = 0.0
+        known = [k for k in fresh if self._tri[k] is not None]
+        if known:
+            self._alpha_f.update(zip(known, _alpha_limits([self._tri[k] for k in known]).tolist(), strict=True))  # type: ignore[misc]
+        return np.array([self._alpha_f[k] for k in keys], dtype=np.float64)
 
     def alpha_limit(self, points: np.ndarray) -> float:
         """:func:`alpha_limit` of one formation, from the memo (or its triangulation) where known."""

@@ -109,6 +109,8 @@ class Scorer:
     std: tuple[float, float, float]
     batch_size: int = 256
     device: str = "cpu"
+    #: encoder threads on a CPU (0: one per torch thread; see :meth:`encoder_threads`)
+    workers: int = 0
     _text_cache: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def to(self, device: str) -> Scorer:
@@ -132,51 +134,86 @@ class Scorer:
 
     def encode_images(self, images: np.ndarray) -> np.ndarray:
         """Unit-norm image embeddings, (B, D) float32, of uint8 images (B, image_size, image_size, 3)."""
-        import torch
-
         if images.ndim != 4 or images.shape[1:] != (self.image_size, self.image_size, 3):
             raise ScorerError(
                 f"images must be (B, {self.image_size}, {self.image_size}, 3), got {tuple(images.shape)}"
             )
-        mean = torch.tensor(self.mean, device=self.device).view(1, 3, 1, 1)
-        std = torch.tensor(self.std, device=self.device).view(1, 3, 1, 1)
-        out = []
-        with torch.inference_mode():
-            for start in range(0, len(images), self.batch_size):
-                chunk = torch.from_numpy(np.ascontiguousarray(images[start : start + self.batch_size]))
-                x = chunk.to(self.device).permute(0, 3, 1, 2).float().div_(255.0)
-                x = (x - mean) / std
-                emb = self.model.encode_image(x).float()
-                out.append(torch.nn.functional.normalize(emb, dim=-1).cpu().numpy())
-        if not out:
-            return np.zeros((0, self.embed_dim), dtype=np.float32)
-        return np.concatenate(out)
+        mean, std = self._mean_std()
+
+        def pixels(start: int, stop: int):
+            chunk = _torch().from_numpy(np.ascontiguousarray(images[start:stop]))
+            x = chunk.to(self.device).permute(0, 3, 1, 2).float().div_(255.0)
+            return (x - mean) / std
+
+        return self._submit(pixels, len(images))()
 
     def encode_masks(self, masks: np.ndarray, rgb: tuple[int, int, int]) -> np.ndarray:
         """:meth:`encode_images` of two-colour images given as masks (B, image_size, image_size) bool:
         ``rgb`` where True, white elsewhere. The same embeddings, bit for bit (the model sees the same
         normalised pixels, in the same memory layout), without building or normalising the RGB images."""
-        import torch
+        return self.submit_masks(masks, rgb)()
 
+    def submit_masks(self, masks: np.ndarray, rgb: tuple[int, int, int]) -> Callable[[], np.ndarray]:
+        """:meth:`encode_masks`, started: the model works on the encoder threads (see :attr:`workers`)
+        while the caller goes on; calling the returned function waits for the embeddings (B, D)."""
+        torch = _torch()
         size = self.image_size
         if masks.ndim != 3 or masks.shape[1:] != (size, size):
             raise ScorerError(f"masks must be (B, {size}, {size}), got {tuple(masks.shape)}")
-        mean = torch.tensor(self.mean, device=self.device).view(1, 3, 1, 1)
-        std = torch.tensor(self.std, device=self.device).view(1, 3, 1, 1)
+        mean, std = self._mean_std()
         # the two colours through encode_images' own steps: uint8 -> /255 -> (x - mean) / std
         two = torch.tensor([list(rgb), [255, 255, 255]], dtype=torch.uint8, device=self.device)
         two = ((two.view(2, 1, 1, 3).permute(0, 3, 1, 2).float().div_(255.0) - mean) / std).permute(0, 2, 3, 1)
         fg, bg = two[0, 0, 0], two[1, 0, 0]
-        out = []
+        masks = np.ascontiguousarray(masks)
+
+        def pixels(start: int, stop: int):
+            m = torch.from_numpy(masks[start:stop]).to(self.device)
+            return torch.where(m[..., None], fg, bg).permute(0, 3, 1, 2)  # (B, 3, H, W), channels-last as there
+
+        return self._submit(pixels, len(masks))
+
+    def _mean_std(self):
+        torch = _torch()
+        mean = torch.tensor(self.mean, device=self.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.std, device=self.device).view(1, 3, 1, 1)
+        return mean, std
+
+    def _embed(self, pixels: Callable[[int, int], Any], start: int, stop: int) -> np.ndarray:
+        """Unit-norm embeddings of images ``start:stop``, one forward pass."""
+        torch = _torch()
         with torch.inference_mode():
-            for start in range(0, len(masks), self.batch_size):
-                m = torch.from_numpy(np.ascontiguousarray(masks[start : start + self.batch_size])).to(self.device)
-                x = torch.where(m[..., None], fg, bg).permute(0, 3, 1, 2)  # (B, 3, H, W), channels-last as there
-                emb = self.model.encode_image(x).float()
-                out.append(torch.nn.functional.normalize(emb, dim=-1).cpu().numpy())
-        if not out:
-            return np.zeros((0, self.embed_dim), dtype=np.float32)
-        return np.concatenate(out)
+            emb = self.model.encode_image(pixels(start, stop)).float()
+            return torch.nn.functional.normalize(emb, dim=-1).cpu().numpy()
+
+    def _submit(self, pixels: Callable[[int, int], Any], n: int) -> Callable[[], np.ndarray]:
+        """Embeddings of ``n`` images whose normalised pixels ``pixels(start, stop)`` gives: in batches
+        of at most :attr:`batch_size`, each split into equal parts for the encoder threads on a CPU
+        (the model's embeddings do not depend on the batch they are in, for batches of
+        :data:`MIN_PART` or more, nor on the number of threads, checked in
+        tests/planner/test_planner_scorers.py). Returns the function that waits for them."""
+        if n == 0:
+            empty = np.zeros((0, self.embed_dim), dtype=np.float32)
+            return lambda: empty
+        spans = []
+        for start in range(0, n, self.batch_size):
+            stop = min(n, start + self.batch_size)
+            spans += _parts(start, stop, self.encoder_threads())
+        pool = encoder_pool(self.encoder_threads()) if len(spans) > 1 else None
+        if pool is None:
+            done = np.concatenate([self._embed(pixels, a, b) for a, b in spans])
+            return lambda: done
+        futures = [pool.submit(self._embed, pixels, a, b) for a, b in spans]
+        return lambda: np.concatenate([f.result() for f in futures])
+
+    def encoder_threads(self) -> int:
+        """How many encoder threads work on a batch: :attr:`workers`, or on a CPU by default one per
+        thread torch would use (each then runs the model with one thread of its own: on the 2-core
+        machine two single-threaded passes side by side beat one two-threaded pass, and the search's
+        own work goes on beside them); 1 on a GPU."""
+        if self.device != "cpu":
+            return 1
+        return self.workers if self.workers > 0 else _torch().get_num_threads()
 
     @property
     def embed_dim(self) -> int:
@@ -187,6 +224,52 @@ class Scorer:
         """Cosine similarity (B,) float64 of one text with each image."""
         t = self.encode_texts([text])[0]
         return (self.encode_images(images) @ t).astype(np.float64)
+
+
+#: The smallest part of a batch the encoder threads get (below 4 images the model's kernels, and so
+#: its embeddings, differ; see planner.shape.MIN_SHARED_BATCH).
+MIN_PART = 32
+
+
+def _parts(start: int, stop: int, threads: int) -> list[tuple[int, int]]:
+    """``start:stop`` cut into ``threads`` (or fewer, none below :data:`MIN_PART`) near-equal spans."""
+    k = max(1, min(threads, (stop - start) // MIN_PART))
+    cuts = [start + (stop - start) * i // k for i in range(k + 1)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+@functools.cache
+def encoder_pool(threads: int):
+    """The process's encoder threads (a ``ThreadPoolExecutor``), each running torch with one thread of
+    its own: torch's thread count is per thread once a thread has used it, so it is set to 1 while
+    the threads start and put back after (the caller's own count is unchanged)."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    torch = _torch()
+    saved = torch.get_num_threads()
+    ready = threading.Barrier(threads)
+
+    def start() -> int:
+        torch.ones(2).sum()  # the thread's torch thread count is fixed at its first operation
+        ready.wait()
+        return torch.get_num_threads()
+
+    torch.set_num_threads(1)
+    try:
+        pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="clipswarm-encoder")
+        counts = [f.result() for f in [pool.submit(start) for _ in range(threads)]]
+    finally:
+        torch.set_num_threads(saved)
+    if counts != [1] * threads:
+        raise ScorerError(f"encoder threads run torch with {counts} threads, not 1 each")
+    return pool
+
+
+def _torch():
+    import torch
+
+    return torch
 
 
 def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None) -> Scorer:

@@ -98,7 +98,6 @@ def clip_objective(
     scorer: Scorer,
     prompt: str,
     rgb: tuple[int, int, int],
-    overlap: bool = False,
     min_gap: float = 0.0,
     drones: int = 30,
     anchor_mask: np.ndarray | None = None,
@@ -118,13 +117,12 @@ def clip_objective(
 
     The whole population is worked at once: contours (:func:`planner.alpha.contour_rings`), penalties
     and masks as arrays, and only contours not met before are drawn and encoded (``cache``; one is
-    made when not given). With ``overlap``, the next chunk's contours and masks are worked out in a
-    thread while the model encodes the current one (torch releases the GIL); off by default: on the
-    2 cores measured, torch's own two threads use both and the thread only slowed the search
-    (``bench/search_profile.py``, docs/scorer.md). The scores are those of
-    rendering every formation and encoding it in chunks of the scorer's batch size, bit for bit.
+    made when not given). Each chunk's masks go to the scorer's encoder threads
+    (:meth:`planner.scorers.Scorer.submit_masks`) while the next chunk's contours and masks are worked
+    out, so on a CPU the search's own work runs beside the model. The scores are those of rendering
+    every formation and encoding it in chunks of the scorer's batch size, bit for bit.
     ``timings``: seconds per stage are added to it ("contours", "penalties", "masks", "encode",
-    "similarity").
+    "similarity"; "encode" is the wait for the model once the chunks are handed over).
     """
     import time
 
@@ -141,8 +139,9 @@ def clip_objective(
         clock[stage] = clock.get(stage, 0.0) + t - t0
         return t
 
-    def prepare(points: np.ndarray, alphas: np.ndarray):
-        """Contours, penalties and the masks still to encode of one chunk."""
+    def prepare(points: np.ndarray, alphas: np.ndarray, pending: set[bytes]):
+        """Contours, penalties and the masks still to encode of one chunk (not those of ``pending``,
+        handed over by an earlier chunk of the same call), handed to the encoder threads."""
         t = time.perf_counter()
         rings = cache.contours.rings(points, alphas)
         keys = [_ring_key(r) for r in rings]
@@ -160,18 +159,21 @@ def clip_objective(
         if len(points) < MIN_SHARED_BATCH:  # encoded as it is, alone (see MIN_SHARED_BATCH)
             masks, todo_keys = contour_masks(rings, size), None
         else:
-            todo_keys = list(dict.fromkeys(k for k in keys if k + salt not in cache.embeddings))
+            todo_keys = list(dict.fromkeys(k for k in keys if k + salt not in cache.embeddings and k not in pending))
+            pending.update(todo_keys)
             ring_of = dict(zip(keys, rings, strict=True))
             masks = contour_masks([ring_of[k] for k in todo_keys], size)
             if 0 < len(masks) < MIN_SHARED_BATCH:  # pad: a small batch would encode differently
                 masks = np.concatenate([masks, np.repeat(masks[-1:], MIN_SHARED_BATCH - len(masks), axis=0)])
-        tick("masks", t)
-        return keys, masks, todo_keys
+        t = tick("masks", t)
+        wait = scorer.submit_masks(masks, rgb)
+        tick("encode", t)
+        return keys, wait, todo_keys
 
-    def finish(keys: list[bytes], masks: np.ndarray, todo_keys: list[bytes] | None) -> np.ndarray:
+    def finish(keys: list[bytes], wait, todo_keys: list[bytes] | None) -> np.ndarray:
         t = time.perf_counter()
-        emb = scorer.encode_masks(masks, rgb) if len(masks) else np.zeros((0, len(text)), dtype=np.float32)
-        cache.encoded += len(masks) if todo_keys is None else len(todo_keys)
+        emb = wait()
+        cache.encoded += len(emb) if todo_keys is None else len(todo_keys)
         t = tick("encode", t)
         if todo_keys is not None:
             cache.embeddings.update((k + salt, e) for k, e in zip(todo_keys, emb, strict=False))
@@ -184,22 +186,10 @@ def clip_objective(
 
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
-        chunks = [(points[i : i + step], alphas[i : i + step]) for i in range(0, len(points), step)]
-        scores = []
-        if not overlap or len(chunks) < 2:
-            for chunk in chunks:
-                scores.append(finish(*prepare(*chunk)))
-            return np.concatenate(scores).astype(np.float64) if scores else np.zeros(0)
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = pool.submit(prepare, *chunks[0])
-            for k in range(len(chunks)):
-                prepared = pending.result()
-                if k + 1 < len(chunks):
-                    pending = pool.submit(prepare, *chunks[k + 1])
-                scores.append(finish(*prepared))
-        return np.concatenate(scores).astype(np.float64)
+        pending: set[bytes] = set()
+        started = [prepare(points[i : i + step], alphas[i : i + step], pending) for i in range(0, len(points), step)]
+        scores = [finish(*chunk) for chunk in started]
+        return np.concatenate(scores).astype(np.float64) if scores else np.zeros(0)
 
     return objective
 

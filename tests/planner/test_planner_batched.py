@@ -9,6 +9,7 @@ import pytest
 from planner.alpha import (
     ContourMemo,
     _alpha_limit,
+    _alpha_limits,
     _simple_polygon,
     _simple_polygons,
     alpha_limit,
@@ -88,6 +89,16 @@ def test_simple_rings_and_triangulations_match_the_single_ones() -> None:
                 assert (want is None) == (loop is None) and (want is None or np.array_equal(want, loop))
                 got = _simple_polygon(t, k)
                 assert (want is None) == (got is None) and (want is None or np.array_equal(want, got))
+
+
+def test_batched_alpha_f_is_the_single_one() -> None:
+    """α_f counted for a whole population at once (mixed point counts, ties, duplicates, formations
+    past their α_f) equals the one-formation count, to the bit."""
+    tris = [t for points, _ in populations() for t in triangulate_many(list(points)) if t is not None]
+    tris += [t for t in triangulate_many([np.random.default_rng(9).uniform(size=(m, 2)) for m in (3, 4, 7, 30, 31)]) if t is not None]
+    want = np.array([_alpha_limit(t) for t in tris])
+    assert len({len(t.points) for t in tris}) > 2 and len(np.unique(want)) > len(want) // 4
+    assert np.array_equal(_alpha_limits(tris), want)
 
 
 def test_the_memo_returns_the_same_contours_and_alpha_f() -> None:

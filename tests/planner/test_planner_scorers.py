@@ -108,19 +108,35 @@ def test_every_backend_builds_and_encodes_an_image(prefix: str, tiny_scorer_spec
     assert abs(float(np.linalg.norm(emb)) - 1.0) < 1e-4
 
 
-def test_overlapped_rendering_gives_the_same_scores(tiny) -> None:
+def test_encoder_threads_give_the_same_embeddings_and_scores(tiny) -> None:
+    """The encoder threads (each a single-threaded torch pass on its part of a batch) give the
+    embeddings of one pass over the whole batch, bit for bit, and leave the caller's thread count as
+    it was; the objective handing chunks to them scores as the one-pass objective."""
+    import torch
+
+    from planner.scorers import MIN_PART, encoder_pool
     from planner.shape import clip_objective
 
-    pts = np.random.default_rng(0).uniform(size=(23, 30, 2))
-    alphas = np.linspace(0, 5, 23)
-    tiny.batch_size, old = 5, tiny.batch_size
+    rng = np.random.default_rng(3)
+    masks = rng.uniform(size=(3 * MIN_PART + 5, tiny.image_size, tiny.image_size)) < 0.5
+    threads_before = torch.get_num_threads()
+    tiny.workers, old = 1, tiny.workers
     try:
-        serial = clip_objective(tiny, "A red apple shape", (255, 0, 0), overlap=False)(pts, alphas)
-        overlapped = clip_objective(tiny, "A red apple shape", (255, 0, 0), overlap=True)(pts, alphas)
+        one_pass = tiny.encode_masks(masks, (200, 30, 40))
+        tiny.workers = 3
+        split = tiny.encode_masks(masks, (200, 30, 40))
+        assert tiny.encoder_threads() == 3
+        assert [f.result() for f in [encoder_pool(3).submit(torch.get_num_threads) for _ in range(6)]] == [1] * 6
+        pts = rng.uniform(size=(150, 30, 2))
+        alphas = np.linspace(0, 5, 150)
+        threaded = clip_objective(tiny, "A red apple shape", (255, 0, 0))(pts, alphas)
+        tiny.workers = 1
+        serial = clip_objective(tiny, "A red apple shape", (255, 0, 0))(pts, alphas)
     finally:
-        tiny.batch_size = old
-    assert serial.shape == (23,)
-    np.testing.assert_allclose(serial, overlapped, atol=1e-6)
+        tiny.workers = old
+    assert torch.get_num_threads() == threads_before
+    assert np.array_equal(one_pass, split) and not np.array_equal(split[:MIN_PART], split[MIN_PART : 2 * MIN_PART])
+    assert serial.shape == (150,) and np.array_equal(serial, threaded)
 
 
 def test_fingerprint_follows_the_weights(tiny_model_dir: Path, tmp_path: Path) -> None:
