@@ -520,9 +520,14 @@ def _convex_hull_rings(points: np.ndarray) -> list[np.ndarray | None]:
 def simple_rings(points: np.ndarray) -> np.ndarray:
     """:func:`is_simple_ring` for rings (B, K, 2) of one length at once: (B,) bool (the area test on
     a band near its threshold is left to the exact function)."""
+    return _simple_rings(points)[0]
+
+
+def _simple_rings(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`simple_rings`, with the rings' signed areas (B,)."""
     b, k, _ = points.shape
     if k < 3:
-        return np.zeros(b, dtype=bool)
+        return np.zeros(b, dtype=bool), np.zeros(b)
     a, c = points, np.roll(points, -1, axis=1)
     x, y = a[..., 0], a[..., 1]
     area = 0.5 * (np.einsum("bi,bi->b", x[:, :-1], y[:, 1:]) - np.einsum("bi,bi->b", y[:, :-1], x[:, 1:])
@@ -540,17 +545,15 @@ def simple_rings(points: np.ndarray) -> np.ndarray:
     simple = ~crossing & (np.abs(area) >= 1e-9)
     for n in np.flatnonzero(np.abs(np.abs(area) - 1e-9) < 1e-12):  # exact test where the band is in doubt
         simple[n] = is_simple_ring(points[n])
-    return simple
+    return simple, area
 
 
 def ordered_rings(points: np.ndarray) -> list[np.ndarray | None]:
     """:func:`ordered_ring` of formations (B, M, 2) at once (the same arrays)."""
     points = np.asarray(points, dtype=np.float64)
-    simple = simple_rings(points)
-    out: list[np.ndarray | None] = []
-    for p, s in zip(points, simple, strict=True):
-        out.append(None if not s else (p if signed_area(p) > 0 else p[::-1]))
-    return out
+    simple, area = _simple_rings(points)
+    # a simple ring's |area| is at least 1e-9, far from where the two sums' rounding could flip its sign
+    return [None if not s else (p if a > 0 else p[::-1]) for p, s, a in zip(points, simple, area, strict=True)]
 
 
 def _contour_rings(

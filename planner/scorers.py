@@ -189,9 +189,9 @@ class Scorer:
     def _submit(self, pixels: Callable[[int, int], Any], n: int) -> Callable[[], np.ndarray]:
         """Embeddings of ``n`` images whose normalised pixels ``pixels(start, stop)`` gives: in batches
         of at most :attr:`batch_size`, each split into equal parts for the encoder threads on a CPU
-        (the model's embeddings do not depend on the batch they are in, for batches of
-        :data:`MIN_PART` or more, nor on the number of threads, checked in
-        tests/planner/test_planner_scorers.py). Returns the function that waits for them."""
+        (the embedded model's embeddings depend neither on the batch they are in, for batches of 4 or
+        more, nor on the number of threads: tests/planner/test_planner_scorers.py). Returns the
+        function that waits for them."""
         if n == 0:
             empty = np.zeros((0, self.embed_dim), dtype=np.float32)
             return lambda: empty
@@ -199,10 +199,10 @@ class Scorer:
         for start in range(0, n, self.batch_size):
             stop = min(n, start + self.batch_size)
             spans += _parts(start, stop, self.encoder_threads())
-        pool = encoder_pool(self.encoder_threads()) if len(spans) > 1 else None
-        if pool is None:
+        if self.encoder_threads() == 1:
             done = np.concatenate([self._embed(pixels, a, b) for a, b in spans])
             return lambda: done
+        pool = encoder_pool(self.encoder_threads())
         futures = [pool.submit(self._embed, pixels, a, b) for a, b in spans]
         return lambda: np.concatenate([f.result() for f in futures])
 
@@ -226,9 +226,9 @@ class Scorer:
         return (self.encode_images(images) @ t).astype(np.float64)
 
 
-#: The smallest part of a batch the encoder threads get (below 4 images the model's kernels, and so
-#: its embeddings, differ; see planner.shape.MIN_SHARED_BATCH).
-MIN_PART = 32
+#: The smallest part of a batch the encoder threads get (fewer images cost more each; below 4 images
+#: the model's kernels, and so its embeddings, differ: see planner.shape.MIN_SHARED_BATCH).
+MIN_PART = 64
 
 
 def _parts(start: int, stop: int, threads: int) -> list[tuple[int, int]]:

@@ -93,6 +93,10 @@ def _ring_key(ring: np.ndarray | None) -> bytes:
 #: a chunk is encoded alone, as it is, and its embeddings are not shared.
 MIN_SHARED_BATCH = 4
 
+#: The objective works a chunk out in parts of this many formations, each handed to the encoder
+#: threads as soon as it is ready (the scores are the same whatever the part).
+PREP_STEP = 128
+
 
 def clip_objective(
     scorer: Scorer,
@@ -139,9 +143,10 @@ def clip_objective(
         clock[stage] = clock.get(stage, 0.0) + t - t0
         return t
 
-    def prepare(points: np.ndarray, alphas: np.ndarray, pending: set[bytes]):
-        """Contours, penalties and the masks still to encode of one chunk (not those of ``pending``,
-        handed over by an earlier chunk of the same call), handed to the encoder threads."""
+    def prepare(points: np.ndarray, alphas: np.ndarray, pending: set[bytes], alone: bool):
+        """Contours, penalties and the masks still to encode of part of a chunk (not those of
+        ``pending``, handed over by an earlier part of the same call; all of them, unshared, when
+        the chunk is encoded ``alone``), handed to the encoder threads."""
         t = time.perf_counter()
         rings = cache.contours.rings(points, alphas)
         keys = [_ring_key(r) for r in rings]
@@ -156,7 +161,7 @@ def clip_objective(
                 penalty += TRUST_WEIGHT * np.maximum(0.0, trust_iou - mask_iou(normalised_masks(todo, size), anchor_mask))
             penalties.update(zip(new, penalty.tolist(), strict=True))
         t = tick("penalties", t)
-        if len(points) < MIN_SHARED_BATCH:  # encoded as it is, alone (see MIN_SHARED_BATCH)
+        if alone:  # encoded as it is (see MIN_SHARED_BATCH)
             masks, todo_keys = contour_masks(rings, size), None
         else:
             todo_keys = list(dict.fromkeys(k for k in keys if k + salt not in cache.embeddings and k not in pending))
@@ -170,13 +175,19 @@ def clip_objective(
         tick("encode", t)
         return keys, wait, todo_keys
 
-    def finish(keys: list[bytes], wait, todo_keys: list[bytes] | None) -> np.ndarray:
+    def finish(parts: list) -> np.ndarray:
+        """The scores of one chunk from its prepared parts, in order."""
         t = time.perf_counter()
-        emb = wait()
-        cache.encoded += len(emb) if todo_keys is None else len(todo_keys)
+        keys: list[bytes] = []
+        emb = np.zeros(0)
+        for part_keys, wait, todo_keys in parts:
+            emb = wait()
+            cache.encoded += len(emb) if todo_keys is None else len(todo_keys)
+            if todo_keys is not None:
+                cache.embeddings.update((k + salt, e) for k, e in zip(todo_keys, emb, strict=False))
+            keys += part_keys
         t = tick("encode", t)
-        if todo_keys is not None:
-            cache.embeddings.update((k + salt, e) for k, e in zip(todo_keys, emb, strict=False))
+        if parts[-1][2] is not None:
             emb = np.stack([cache.embeddings[k + salt] for k in keys])
         # one (chunk, D) @ (D,) product per chunk, as when every formation was encoded: its sums
         # depend on the number of rows
@@ -187,8 +198,15 @@ def clip_objective(
     def objective(points: np.ndarray, alphas: np.ndarray) -> np.ndarray:
         alphas = np.broadcast_to(np.asarray(alphas, dtype=np.float64), (len(points),))
         pending: set[bytes] = set()
-        started = [prepare(points[i : i + step], alphas[i : i + step], pending) for i in range(0, len(points), step)]
-        scores = [finish(*chunk) for chunk in started]
+        chunks = []
+        for i in range(0, len(points), step):
+            p, a = points[i : i + step], alphas[i : i + step]
+            if len(p) < MIN_SHARED_BATCH:
+                chunks.append([prepare(p, a, pending, alone=True)])
+            else:  # in parts, so that the model starts on the first while the next is worked out
+                chunks.append([prepare(p[j : j + PREP_STEP], a[j : j + PREP_STEP], pending, alone=False)
+                               for j in range(0, len(p), PREP_STEP)])
+        scores = [finish(parts) for parts in chunks]
         return np.concatenate(scores).astype(np.float64) if scores else np.zeros(0)
 
     return objective
