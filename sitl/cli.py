@@ -38,11 +38,16 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="clipswarm sitl",
         description="JSBSim quadcopters that speak MAVLink 2 like ArduPilot Copter. Vehicle i listens on "
-        "udp HOST:(BASE_PORT + i) with system id i + 1 and answers whoever talks to it "
+        "udp HOST:(BASE_PORT + i) with system id i + 1 (past --network-size: i % N + 1 on network i // N) and "
+        "answers whoever talks to it "
         "(pymavlink udpout:127.0.0.1:PORT, MAVSDK udpout://127.0.0.1:PORT). See docs/sitl.md.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--drones", type=int, default=f.drones, help="number of vehicles (1..250)")
+    p.add_argument("--drones", type=int, default=f.drones,
+                   help="number of vehicles; more than --network-size are several MAVLink networks (docs/sitl.md)")
+    p.add_argument("--network-size", type=int, default=f.network_size,
+                   help="vehicles per MAVLink network (1..250): vehicle i has sysid i %% N + 1 on network i // N, "
+                   "its own port either way (a fleet of up to N: sysid i + 1)")
     p.add_argument("--base-port", type=int, default=f.base_port, help="UDP port of vehicle 0")
     p.add_argument("--host", default=f.host, help="address the vehicles listen on")
     p.add_argument("--udp-client", action="store_true",
@@ -173,7 +178,7 @@ def _config(args: argparse.Namespace) -> tuple[FleetConfig, list[tuple[float, fl
         check_state_dir(state_dir)
     cfg = FleetConfig(drones=args.drones, base_port=args.base_port, host=args.host, udp_client=args.udp_client,
                       tcp_client=args.tcp_client,
-                      speedup=args.speedup,
+                      speedup=args.speedup, network_size=args.network_size,
                       lockstep=args.lockstep, workers=args.workers, spacing_m=args.spacing,
                       duration_s=args.duration, origin=origin, vehicle=vcfg, signing_state_dir=state_dir,
                       sim=dataclasses.replace(SimConfig(), control_hz=args.control_hz,
@@ -280,9 +285,11 @@ def _run(cfg, homes, key, faults, faultfile, args, say) -> int:
             print(f"clipswarm sitl: {exc}", file=sys.stderr)
             return 2
         last = cfg.base_port + cfg.drones - 1
-        say(f"{cfg.drones} vehicles on {'tcp' if cfg.tcp_client else 'udp'} {cfg.host}:{cfg.base_port}-{last} "
-            f"(sysid 1-{cfg.drones}{'; sending to those ports' if cfg.udp_client else ''}"
-            f"{'; connecting to those ports' if cfg.tcp_client else ''}), "
+        nets = -(-cfg.drones // cfg.network_size)
+        ids = (f"sysid 1-{cfg.drones}" if nets == 1 else
+               f"{nets} MAVLink networks of {cfg.network_size}: vehicle i sysid i % {cfg.network_size} + 1")
+        say(f"{cfg.drones} vehicles on {'tcp' if cfg.tcp_client else 'udp'} {cfg.host}:{cfg.base_port}-{last} ({ids}"
+            f"{'; sending to those ports' if cfg.udp_client else ''}{'; connecting to those ports' if cfg.tcp_client else ''}), "
             f"{len(fleet.workers)} workers, speedup {cfg.speedup or 'max'}{', lock-step' if cfg.lockstep else ''}, "
             f"signing {'on' if key else 'off'}, pid {os.getpid()}, worker pids "
             f"{[w.process.pid for w in fleet.workers]}")

@@ -179,7 +179,7 @@ class Endpoint:
         self.link_down = False
         #: probability of dropping each datagram in and out (packet_loss fault); deterministic per vehicle
         self.loss_rate = 0.0
-        self._loss_rng = random.Random(1000 + vehicle.sysid)
+        self._loss_rng = random.Random(1000 + vehicle.number)
         self.counters = Counters()
         self.out = _Out(self)
         self.mav = SignedMAVLink(self.out, srcSystem=vehicle.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
@@ -211,7 +211,7 @@ class Endpoint:
                 self.intervals[msg_id] = interval_s
         self.default_intervals = dict(self.intervals)
         # stagger vehicles' 1 Hz messages so a fleet does not burst all at once
-        phase = (vehicle.sysid * 0.037) % 1.0
+        phase = (vehicle.number * 0.037) % 1.0
         self._due: dict[int, float] = {k: phase * v for k, v in self.intervals.items()}
         self._next_any = 0.0
 
@@ -223,7 +223,7 @@ class Endpoint:
         s.timestamp = wall_timestamp()
         s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_OK
         if state_dir is not None:
-            self.store = SigningStore(state_dir, key, self.vehicle.sysid)
+            self.store = SigningStore(state_dir, key, self.vehicle.number)
             own, table = self.store.load()  # SigningStateError (a ConfigError) for a corrupt file
             s.timestamp = max(s.timestamp, own)
             s.stream_timestamps.update(table)
@@ -636,7 +636,7 @@ class Endpoint:
             | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
         )
         version = (4 << 24) | (5 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
-        uid = 0x5C15_0000_0000 + self.vehicle.sysid
+        uid = 0x5C15_0000_0000 + self.vehicle.number
         self.mav.autopilot_version_send(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, uid)
 
     def send_ftp(self, payload: bytes, target_system: int, target_component: int) -> None:

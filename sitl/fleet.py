@@ -23,7 +23,9 @@ from sitl.faults import Fault
 from sitl.world import VehicleSpec
 
 #: MAVLink's 1-byte system id (255 is the usual GCS) caps one network at 250 vehicles
-MAX_VEHICLES = 250
+MAX_PER_NETWORK = 250
+#: a fleet larger than one network is several (FleetConfig.network_size); this many vehicles at most
+MAX_VEHICLES = 10_000
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,10 @@ class FleetConfig:
     lockstep: bool = False
     #: worker processes; 0 = one per CPU core (never more than vehicles)
     workers: int = 0
+    #: vehicles per MAVLink network: vehicle i is on network i // N with system id i % N + 1 (a fleet of
+    #: up to N is one network, sysid i + 1); each vehicle has its own port either way, so a ground station
+    #: knows a vehicle by its link and system id (Skybrush's practice: networks of at most 250)
+    network_size: int = MAX_PER_NETWORK
     #: spacing of the default home grid, metres
     spacing_m: float = 3.0
     #: stop after this much simulated time, seconds; 0 = run until interrupted
@@ -65,9 +71,12 @@ def grid_homes(n: int, spacing_m: float) -> list[tuple[float, float]]:
 
 
 def make_specs(cfg: FleetConfig, homes: list[tuple[float, float]] | None) -> list[VehicleSpec]:
-    """Vehicle i: port base + i, sysid i + 1, home from ``homes`` or the grid."""
+    """Vehicle i: port base + i, number i + 1, sysid i % network_size + 1 (network i // network_size),
+    home from ``homes`` or the grid."""
     if not 1 <= cfg.drones <= MAX_VEHICLES:
         raise ConfigError(f"--drones must be 1..{MAX_VEHICLES}, got {cfg.drones}")
+    if not 1 <= cfg.network_size <= MAX_PER_NETWORK:
+        raise ConfigError(f"--network-size must be 1..{MAX_PER_NETWORK}, got {cfg.network_size}")
     if cfg.udp_client and cfg.tcp_client:
         raise ConfigError("--udp-client and --tcp-client: choose one")
     if cfg.base_port < 1024 or cfg.base_port + cfg.drones - 1 > 65535:
@@ -75,7 +84,9 @@ def make_specs(cfg: FleetConfig, homes: list[tuple[float, float]] | None) -> lis
     if homes is not None and len(homes) < cfg.drones:
         raise ConfigError(f"{len(homes)} homes for {cfg.drones} drones")
     homes = homes or grid_homes(cfg.drones, cfg.spacing_m)
-    return [VehicleSpec(i, i + 1, cfg.base_port + i, homes[i], cfg.udp_client, tcp_client=cfg.tcp_client)
+    size = cfg.network_size
+    return [VehicleSpec(i, i % size + 1, cfg.base_port + i, homes[i], cfg.udp_client, number=i + 1,
+                        tcp_client=cfg.tcp_client)
             for i in range(cfg.drones)]
 
 
@@ -100,7 +111,7 @@ def _worker(wid: int, conn: Connection, specs: list[VehicleSpec], cfg: FleetConf
         return
     for f in faults:
         world.inject(f)
-    conn.send(("ready", wid, [s.sysid for s in specs]))
+    conn.send(("ready", wid, [s.key for s in specs]))
     try:
         epoch = _wait_for_go(conn, stop_evt)
         if epoch is not None:
@@ -222,7 +233,7 @@ class Fleet:
         self.barrier = barrier
         for wid, group in enumerate(groups):
             parent, child = self.ctx.Pipe()
-            sysids = [s.sysid for s in group]
+            sysids = [s.key for s in group]
             mine = [f for f in self.faults if f.sysid is None or f.sysid in sysids]
             p = self.ctx.Process(target=_worker, args=(wid, child, group, self.cfg, self.key, mine, barrier,
                                                        self.stop_evt, self.on_state is not None), name=f"sitl-worker-{wid}", daemon=True)
@@ -246,6 +257,13 @@ class Fleet:
         self.gps_epoch_unix_s = self.cfg.sim.gps_epoch_unix_s or time.time()
         for w in self.workers:
             w.conn.send(("go", self.gps_epoch_unix_s))
+
+    def name(self, number: int) -> str:
+        """'vehicle sysid 7' on a fleet of one network; 'vehicle 257 (network 1 sysid 7)' on several."""
+        if self.cfg.drones <= self.cfg.network_size:
+            return f"vehicle sysid {number}"
+        size = self.cfg.network_size
+        return f"vehicle {number} (network {(number - 1) // size} sysid {(number - 1) % size + 1})"
 
     def inject(self, fault: Fault) -> None:
         """Send a fault to the workers that own the vehicles it targets."""
@@ -293,7 +311,7 @@ class Fleet:
                 self.on_state(t, self.latest_states())
         elif kind == "notice":
             _, _, t, sysid, severity, text = msg
-            who = f"vehicle sysid {sysid}" if sysid else f"worker {w.wid}"
+            who = self.name(sysid) if sysid else f"worker {w.wid}"
             self.say(f"t={t:7.2f}s {who}: {text}")
         elif kind == "done":
             _, _, t, wall, failed, snap = msg
@@ -305,7 +323,7 @@ class Fleet:
         for sysid, reason in failed.items():
             if sysid not in self.failed:
                 self.failed[sysid] = reason
-                self.say(f"vehicle sysid {sysid} crashed and is out: {reason} (the others fly on)")
+                self.say(f"{self.name(sysid)} crashed and is out: {reason} (the others fly on)")
 
     def _worker_died(self, w: WorkerInfo) -> None:
         if w.done or w.dead:

@@ -36,6 +36,14 @@ class VehicleSpec:
     tcp_server: bool = False
     #: True: connect to a GCS listening on ``port`` (``--serial0 tcpclient:127.0.0.1:PORT``; a GCS's ``tcpin:``)
     tcp_client: bool = False
+    #: the fleet's number of the vehicle, unique across its MAVLink networks (index + 1; faults, notices,
+    #: snapshots and recordings name it); 0: ``sysid`` (one network, where the two are the same)
+    number: int = 0
+
+    @property
+    def key(self) -> int:
+        """The vehicle's number in the fleet (``number``, else ``sysid``)."""
+        return self.number or self.sysid
 
 
 class SimulatedCrash(RuntimeError):
@@ -84,9 +92,11 @@ class World:
         #: UNIX time at simulated time 0: every vehicle's GPS clock reads this + time_s (SimConfig)
         self.gps_epoch_unix_s = self.sim.gps_epoch_unix_s or time.time()
         self.steps = 0
+        #: by the vehicle's number (VehicleSpec.key: its sysid on a fleet of one MAVLink network); so are
+        #: ``failed``, faults, notices and snapshots
         self.vehicles: dict[int, Vehicle] = {}
         self.endpoints: dict[int, Endpoint] = {}
-        #: sysid -> reason, for vehicles whose simulation raised (they are out; the others go on)
+        #: number -> reason, for vehicles whose simulation raised (they are out; the others go on)
         self.failed: dict[int, str] = {}
         self.notices: list[Notice] = []
         self._scheduled: list[Fault] = []
@@ -97,18 +107,20 @@ class World:
         self._tcp: list[Endpoint] = []
         try:
             for spec in self.specs:
+                if spec.key in self.vehicles:
+                    raise ConfigError(f"two vehicles numbered {spec.key} in one world (give each its own VehicleSpec.number)")
                 dyn = QuadDynamics(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m,
                                    spec.home_ne_m, self.dt_s, self.vehicle_cfg.airframe, self.substeps)
-                v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m)
+                v = Vehicle(spec.sysid, self.vehicle_cfg, dyn, spec.home_ne_m, number=spec.key)
                 v.gps_epoch_unix_s = self.gps_epoch_unix_s
                 try:
                     ep = Endpoint(v, spec.port, self.host, self.signing_key, self.signing_state_dir, spec.udp_client,
                                   spec.tcp_server, spec.tcp_client)
                 except OSError as exc:
-                    raise ConfigError(f"vehicle sysid {spec.sysid} cannot listen on udp {self.host}:{spec.port}: "
+                    raise ConfigError(f"vehicle {spec.key} (sysid {spec.sysid}) cannot listen on udp {self.host}:{spec.port}: "
                                       f"{exc.strerror or exc}") from exc
-                self.vehicles[spec.sysid] = v
-                self.endpoints[spec.sysid] = ep
+                self.vehicles[spec.key] = v
+                self.endpoints[spec.key] = ep
                 if ep.tcp:
                     self._tcp.append(ep)
                 if not ep.tcp_client:  # a client's socket changes with every attempt: it is polled every step
@@ -131,7 +143,7 @@ class World:
         # too, connected or not: it is trying to connect)
         ready += [ep for ep in self._tcp if (ep.conn is not None or ep.tcp_client) and ep not in ready]
         for ep in ready:
-            sysid = ep.vehicle.sysid
+            sysid = ep.vehicle.number
             try:
                 ep.poll()
             except Exception as exc:  # noqa: BLE001 - one vehicle must never take the others down

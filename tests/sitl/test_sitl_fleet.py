@@ -187,7 +187,7 @@ def test_show_homes_lockstep_duration_and_rerun(run_sitl, tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--drones", "0"], "--drones must be 1..250"),
+    (["--drones", "0"], "--drones must be 1..10000"),
     (["--signing-key", "/nonexistent/key"], "signing key /nonexistent/key: cannot read it"),
     (["--fault", "meteor:sysid=1"], "unknown fault kind 'meteor'"),
     (["--speedup", "-1"], "--speedup must be a finite number in 0..1000"),

@@ -63,7 +63,7 @@ def test_grid_and_specs():
     specs = make_specs(FleetConfig(drones=5, base_port=20000), None)
     assert [(s.sysid, s.port) for s in specs] == [(i + 1, 20000 + i) for i in range(5)]
     with pytest.raises(ConfigError):
-        make_specs(FleetConfig(drones=251), None)
+        make_specs(FleetConfig(drones=10_001), None)  # past 250: several networks (tests/gcs/test_gcs_networks.py)
     with pytest.raises(ConfigError):
         make_specs(FleetConfig(drones=3), [(0.0, 0.0)])
     with pytest.raises(ConfigError):
