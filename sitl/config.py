@@ -45,6 +45,24 @@ class ControllerGains:
     vel_xy_i: float = 0.6
     vel_z_p: float = 4.0
     vel_z_i: float = 1.5
+    #: ArduPilot Copter's vertical path (AC_PosControl::update_z_controller, 4.5.7 defaults) instead of
+    #: the ideal one above (vertical acceleration straight to thrust): velocity error (low-passed at
+    #: PSC_VELZ_FLTE 5 Hz) x PSC_VELZ_P 5 (PSC_VELZ_I 0) + the acceleration feed-forward is an
+    #: acceleration target; a PID on the measured vertical acceleration (PSC_ACCZ_P 0.5, _I 1.0,
+    #: _IMAX 800, error low-passed at PSC_ACCZ_FLTE 20 Hz; 0.001 throttle per cm/s/s) adds to the
+    #: hover throttle; the throttle is low-passed at 2 Hz (POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ) before
+    #: the motors, with ArduPilot's angle boost. False: the ideal path (vel_z_p, vel_z_i).
+    throttle_z: bool = True
+    psc_velz_p: float = 5.0
+    psc_velz_i: float = 0.0
+    psc_velz_flte_hz: float = 5.0
+    psc_accz_p: float = 0.5
+    psc_accz_i: float = 1.0
+    #: PSC_ACCZ_IMAX 800 (in throttle x 1000)
+    psc_accz_imax: float = 800.0
+    psc_accz_flte_hz: float = 20.0
+    #: low-pass of the throttle the position controller sends the motors, Hz
+    throttle_cutoff_hz: float = 2.0
     #: attitude angle error -> body rate, 1/s
     att_p: float = 7.0
     #: body rate error -> angular acceleration, 1/s

@@ -59,6 +59,14 @@ class CascadeController:
         self.acc_cmd = [0.0, 0.0, 0.0]
         self.i_xy = [0.0, 0.0]
         self.i_z = 0.0
+        # ArduPilot's vertical path (ControllerGains.throttle_z): filtered velocity error, the vertical
+        # acceleration PID's filtered error and integrator (throttle x 1000), the last velocity (for the
+        # measured acceleration) and the low-passed throttle (0..1)
+        self.vel_z_err = 0.0
+        self.acc_z_err = 0.0
+        self.acc_z_i = 0.0
+        self.last_vz: float | None = None
+        self.throttle = self.hover_throttle()
         self.yaw_hold_rad: float | None = None
         #: last collective thrust command, newtons (the land detector watches it)
         self.thrust_n = self.af.mass_kg * self.gravity
@@ -120,11 +128,39 @@ class CascadeController:
         evx, evy, evz = cmd[0] - vel[0], cmd[1] - vel[1], cmd[2] - vel[2]
         self.i_xy[0] = min(max(self.i_xy[0] + evx * g.vel_xy_i * dt, -2.0), 2.0)
         self.i_xy[1] = min(max(self.i_xy[1] + evy * g.vel_xy_i * dt, -2.0), 2.0)
-        self.i_z = min(max(self.i_z + evz * g.vel_z_i * dt, -4.0), 4.0)
         ax = acc[0] + g.vel_xy_p * evx + self.i_xy[0]
         ay = acc[1] + g.vel_xy_p * evy + self.i_xy[1]
-        az = acc[2] + g.vel_z_p * evz + self.i_z
-        return self._attitude_and_thrust(ax, ay, az, target, roll, pitch, yaw, rates, dt)
+        if not g.throttle_z:
+            self.i_z = min(max(self.i_z + evz * g.vel_z_i * dt, -4.0), 4.0)
+            az = acc[2] + g.vel_z_p * evz + self.i_z
+            return self._attitude_and_thrust(ax, ay, az, target, roll, pitch, yaw, rates, dt)
+        self.vel_z_err += _alpha(g.psc_velz_flte_hz, dt) * (evz - self.vel_z_err)
+        self.i_z = min(max(self.i_z + self.vel_z_err * g.psc_velz_i * dt, -10.0), 10.0)
+        az = acc[2] + g.psc_velz_p * self.vel_z_err + self.i_z
+        return self._attitude_and_thrust(ax, ay, az, target, roll, pitch, yaw, rates, dt,
+                                         throttle=self._throttle_z(az, vel[2], dt))
+
+    def hover_throttle(self) -> float:
+        """Throttle (0..1 of the four rotors' full thrust) that holds the vehicle level: ArduPilot's
+        MOT_THST_HOVER, which it learns in flight (MOT_HOVER_LEARN 2) and its thrust curve makes linear."""
+        return self.af.mass_kg * self.gravity / (4.0 * self.af.rotor_max_thrust_n)
+
+    def _throttle_z(self, az_target_ned: float, vz_ned: float, dt: float) -> float:
+        """ArduPilot's vertical acceleration controller: throttle (0..1, low-passed) for an acceleration
+        target (NED m/s^2), from the acceleration measured (the velocity's change over the step, as the
+        IMU sees it; gravity taken out)."""
+        g = self.g
+        a_meas_up = 0.0 if self.last_vz is None else -(vz_ned - self.last_vz) / dt
+        self.last_vz = vz_ned
+        # ArduPilot works in cm/s/s, up positive; the PID's output is throttle x 1000
+        err_cm = 100.0 * (-az_target_ned - a_meas_up)
+        self.acc_z_err += _alpha(g.psc_accz_flte_hz, dt) * (err_cm - self.acc_z_err)
+        hover = self.hover_throttle()
+        imax = max(g.psc_accz_imax, 1000.0 * hover)  # "imax always large enough to overpower hover throttle"
+        self.acc_z_i = min(max(self.acc_z_i + self.acc_z_err * g.psc_accz_i * dt, -imax), imax)
+        thr = min(max(hover + 0.001 * (g.psc_accz_p * self.acc_z_err + self.acc_z_i), 0.0), 1.0)
+        self.throttle += _alpha(g.throttle_cutoff_hz, dt) * (thr - self.throttle)
+        return self.throttle
 
     def _attitude_and_thrust(
         self,
@@ -137,7 +173,10 @@ class CascadeController:
         yaw: float,
         rates: tuple[float, float, float],
         dt: float,
+        throttle: float | None = None,
     ) -> list[float]:
+        """Attitude and collective thrust for an acceleration (NED m/s^2); ``throttle`` (0..1) sets the
+        collective instead of the vertical acceleration (the tilt still follows ``az``)."""
         g, af = self.g, self.af
         lift = min(max(self.gravity - az, 0.2 * self.gravity), 2.0 * self.gravity)
         axy_max = lift * math.tan(math.radians(g.tilt_max_deg))
@@ -163,9 +202,20 @@ class CascadeController:
         tm = af.iyy_kg_m2 * g.rate_p * (q_sp - rates[1])
         tn = af.izz_kg_m2 * g.rate_p * 0.5 * (r_sp - rates[2])
         tilt_cos = max(math.cos(roll) * math.cos(pitch), 0.5)
-        thrust = af.mass_kg * lift / tilt_cos
+        if throttle is None:
+            thrust = af.mass_kg * lift / tilt_cos
+        else:  # ArduPilot's angle boost (get_throttle_boosted): / cos(tilt), at most 1
+            thrust = min(4.0 * af.rotor_max_thrust_n * throttle / tilt_cos, 4.0 * af.rotor_max_thrust_n)
         self.thrust_n = thrust
         return mix_quad_x(thrust, tl, tm, tn, af)
+
+
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    """The step of a first-order low-pass at ``cutoff_hz`` (ArduPilot's calc_lowpass_alpha_dt); 1 when off."""
+    if cutoff_hz <= 0.0:
+        return 1.0
+    rc = 1.0 / (2.0 * math.pi * cutoff_hz)
+    return dt / (dt + rc)
 
 
 def mix_quad_x(thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, af: AirframeConfig) -> list[float]:

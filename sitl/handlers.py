@@ -162,7 +162,7 @@ class Handlers:
         if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return ACCEPTED if v.set_mode(Mode.RTL)[0] else FAILED
         if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-            return ACCEPTED if v.set_speed(p[1]) else FAILED
+            return ACCEPTED if v.set_speed(p[1], p[0]) else FAILED
         if cmd == mavlink.MAV_CMD_DO_REPOSITION:
             return self._reposition(p, frame)
         if cmd == mavlink.MAV_CMD_DO_SET_HOME:

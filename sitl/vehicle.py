@@ -104,6 +104,10 @@ class Vehicle:
         self.crashed = False
         self.target = Target()
         self.takeoff_alt_m = 0.0
+        #: MAV_CMD_DO_CHANGE_SPEED climb speed (type 2) in GUIDED, m/s; None: the mode's own. As ArduPilot's
+        #: ModeGuided::set_speed_up: its takeoff climbs at it, and it lasts until the next position/velocity
+        #: control starts (the first setpoint after a takeoff, or GUIDED entered again)
+        self.climb_limit_m_s: float | None = None
         self.armed_on_ground_s = 0.0
         self.last_setpoint_s = -1.0
         self.setpoint_stream = False
@@ -239,6 +243,7 @@ class Vehicle:
         if self.phase == Phase.LANDING and mode != Mode.LAND:
             self.phase = Phase.IN_AIR  # e.g. GUIDED or LOITER taken back during a landing
         self.setpoint_stream = False
+        self.climb_limit_m_s = None
         pos = self.est_pos_ned_m()
         self.ctrl.speed_xy_limit_m_s = self.cfg.max_speed_xy_m_s
         if mode == Mode.GUIDED and self.phase == Phase.TAKEOFF and not self.spooling():
@@ -351,8 +356,10 @@ class Vehicle:
         if self.spooling():
             return False  # still on the ground: the takeoff is not over before it has left
         self.target = target
+        if self.phase == Phase.TAKEOFF:
+            self.climb_limit_m_s = None  # ArduPilot: pva_control_start sets WPNAV_SPEED_UP again
         self.phase = Phase.IN_AIR  # a setpoint during takeoff ends the takeoff, as in ArduPilot
-        self.ctrl.speed_up_limit_m_s = self.cfg.max_speed_up_m_s
+        self.ctrl.speed_up_limit_m_s = self.climb_limit_m_s or self.cfg.max_speed_up_m_s
         self.last_setpoint_s = self.time_s
         self.setpoint_stream = stream
         if self.holding:
@@ -371,10 +378,20 @@ class Vehicle:
         self.led_rgb = rgb
         return True
 
-    def set_speed(self, speed_m_s: float) -> bool:
-        """MAV_CMD_DO_CHANGE_SPEED: horizontal speed limit for this flight."""
-        if not math.isfinite(speed_m_s) or speed_m_s <= 0:
+    def set_speed(self, speed_m_s: float, speed_type: float = 1.0) -> bool:
+        """MAV_CMD_DO_CHANGE_SPEED: type 0/1 the horizontal speed limit for this flight; type 2 (climb) in
+        GUIDED the climb speed (its takeoff's too) until the next setpoint control starts, as ArduPilot's
+        ModeGuided::set_speed_up; type 3 (descent) is refused (not modelled)."""
+        if not math.isfinite(speed_m_s) or speed_m_s <= 0 or not math.isfinite(speed_type):
             return False
+        if speed_type > 2.9:
+            return False
+        if speed_type > 1.9:
+            if self.mode != Mode.GUIDED:
+                return False
+            self.climb_limit_m_s = speed_m_s
+            self.ctrl.speed_up_limit_m_s = speed_m_s
+            return True
         self.ctrl.speed_xy_limit_m_s = min(speed_m_s, self.cfg.max_speed_xy_m_s)
         return True
 
@@ -426,7 +443,7 @@ class Vehicle:
         if self.phase == Phase.TAKEOFF:
             # GUIDED's takeoff climbs at PILOT_SPEED_UP; the drone show's auto-takeoff at WPNAV_SPEED_UP
             show = self.mode == Mode.DRONE_SHOW
-            self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s if show else cfg.takeoff_speed_m_s
+            self.ctrl.speed_up_limit_m_s = cfg.max_speed_up_m_s if show else (self.climb_limit_m_s or cfg.takeoff_speed_m_s)
             tp0 = self.target.pos_ned_m
             if not self.spooling() and tp0 is not None and tp0[2] > -self.takeoff_alt_m:
                 self.target.pos_ned_m = (tp0[0], tp0[1], -self.takeoff_alt_m)
