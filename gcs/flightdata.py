@@ -85,14 +85,23 @@ class FlightConfig:
     """Show clock source: 'wall' (real vehicles) or 'vehicle' (follow a simulated fleet's clock)."""
     takeoff_alt_m: float = bounded(2.5, ge=0.5, le=50, unit="m")
     """NAV_TAKEOFF altitude (Skybrush SHOW_TAKEOFF_ALT)."""
-    stream_alt_m: float = bounded(1.0, ge=0.1, le=50, unit="m")
-    """Setpoints take over from the takeoff once the vehicle is this high (the plan is vertical there)."""
+    stream_alt_m: float = bounded(0.5, ge=0.1, le=50, unit="m")
+    """Setpoints take over from the takeoff once the vehicle is this high (the plan is vertical there).
+    Low, because the takeoff climbs at the vehicle's own speed (ArduPilot's GUIDED takeoff: WPNAV_SPEED_UP,
+    2.5 m/s), not the plan's: handed over at 1 m it had overshot the plan by ~1 m, neighbours at the same
+    height, 3 m apart on the takeoff grid (closest pair 2.97 m on ArduPilot; see docs/gcs.md)."""
     landing_alt_m: float = bounded(2.5, ge=0.5, le=50, unit="m")
     """LAND is commanded when the plan crosses this altitude downwards for the last time."""
     start_lead_s: float = bounded(1.0, ge=0, le=60, unit="s")
     """The show clock starts this long before the first takeoff command."""
-    takeoff_lead_s: float = bounded(3.0, ge=0, le=30, unit="s")
-    """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up (ArduPilot 4.5.7 SITL: 2.9 s from the takeoff ACK to 0.3 m up), so it is where the plan says when setpoints take over."""
+    takeoff_lead_s: float = bounded(2.6, ge=0, le=30, unit="s")
+    """NAV_TAKEOFF goes out this long before the plan's liftoff: the vehicle's spool-up, so it is where the plan says when setpoints take over (ArduPilot 4.5.7 SITL: 2.76 s from the command to 0.3 m up, where a plan leaving at 0.2 m is ~0.15 s after its liftoff: at 3 s it left 0.4 s before the plan)."""
+    takeoff_climb_match: bool = True
+    """Before its NAV_TAKEOFF each vehicle is told its plan's climb speed (MAV_CMD_DO_CHANGE_SPEED, speed
+    type 2: ArduPilot's GUIDED takeoff then climbs at it instead of WPNAV_SPEED_UP, 2.5 m/s; its own limits
+    come back when the setpoints take over), so that it leaves the ground as its plan does and not ahead:
+    plans climb at 0.8-1.4 m/s, and neighbours 3 m apart on the takeoff grid that both climb at 2.5 m/s
+    lose the height difference their plans keep between them."""
     accel_ff: bool = True
     """Send the plan's acceleration with each setpoint (SET_POSITION_TARGET_LOCAL_NED acceleration
     feed-forward): ArduPilot's position controller shapes its target with jerk limits (PSC_JERK_*) and

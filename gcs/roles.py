@@ -10,6 +10,7 @@ wall-clock checks (a fresh heartbeat, a recent STATUSTEXT) say so and use the in
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -20,6 +21,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.flightdata import FLYING, FlightConfig, Role
 from gcs.links import COPTER_MODES, CommandResult, LandedState, VehicleState
 from gcs.plan import Timeline
+
+#: the height at which gcs.plan.timeline says a plan leaves the ground, m
+LIFTOFF_LEVEL_M = 0.2
 
 #: modes a vehicle switches to on its own failsafes (or a pilot's switch): no more setpoints
 VEHICLE_FAILSAFE_MODES = (COPTER_MODES["LAND"], COPTER_MODES["RTL"], COPTER_MODES["LOITER"])
@@ -219,6 +223,28 @@ class Roles:
             self.event(self.sysid(i), kind, text)
         self.cmd.set_mode(self.sysid(i), "LAND", done=self._report_failure)
 
+    def plan_climb_m_s(self, i: int) -> float:
+        """Drone ``i``'s plan's mean climb speed from its liftoff (0.2 m) to the takeoff altitude (NaN if
+        its plan never gets there)."""
+        dt = float(self.tl.handover_s[i] - self.tl.liftoff_s[i])
+        return (self.cfg.takeoff_alt_m - LIFTOFF_LEVEL_M) / dt if dt > 0 else math.nan
+
+    def _climb_speed(self, i: int) -> None:
+        """DO_CHANGE_SPEED (climb) to the plan's climb speed before the takeoff (``takeoff_climb_match``);
+        a vehicle that refuses it takes off at its own speed, with an event saying so."""
+        v = self.plan_climb_m_s(i)
+        if not self.cfg.takeoff_climb_match or not math.isfinite(v):
+            return
+        v = min(max(v, 0.2), 10.0)
+        sysid = self.states[i].sysid
+
+        def done(r: CommandResult) -> None:
+            if not r.ok:
+                self.event(sysid, "command_failed", f"climb speed {v:.2f} m/s for the takeoff: {r.error}; "
+                           "it climbs at its own")
+
+        self.cmd.send_command(sysid, mavlink.MAV_CMD_DO_CHANGE_SPEED, (2, v, -1, 0), done=done)
+
     def takeoff(self, i: int) -> None:
         """NAV_TAKEOFF (arming again first if the vehicle disarmed itself while waiting)."""
         cfg, st = self.cfg, self.states[i]
@@ -228,6 +254,7 @@ class Roles:
 
         def after_arm(r: CommandResult) -> None:
             if r.ok:
+                self._climb_speed(i)
                 self.cmd.send_command(r.sysid, mavlink.MAV_CMD_NAV_TAKEOFF, takeoff, done=after_takeoff)
             else:
                 self.role[i] = Role.OUT
@@ -250,6 +277,7 @@ class Roles:
                 self.cmd.send_command(r.sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, DISARM)
 
         if st.armed:
+            self._climb_speed(i)
             self.cmd.send_command(st.sysid, mavlink.MAV_CMD_NAV_TAKEOFF, takeoff, done=after_takeoff)
         else:
             self.event(st.sysid, "rearm", "disarmed before its liftoff: arming again")

@@ -78,7 +78,7 @@ def test_takeoff_timeout_lands_a_vehicle_that_does_not_climb() -> None:
     lift = float(rig.tl.liftoff_s[0])
     rig.step(lift)
     assert list(rig.roles.role) == [Role.TAKEOFF, Role.TAKEOFF]
-    assert rig.sent.take() == [(1, "NAV_TAKEOFF"), (2, "NAV_TAKEOFF")]
+    assert rig.sent.take() == [(1, "DO_CHANGE_SPEED"), (1, "NAV_TAKEOFF"), (2, "DO_CHANGE_SPEED"), (2, "NAV_TAKEOFF")]
     rig.put(rig.states[0], 0.1, True, LandedState.TAKEOFF)  # vehicle 1 hardly leaves the ground
     rig.put(rig.states[1], 1.2, True, LandedState.IN_AIR)  # vehicle 2 climbs past stream_alt_m
     rig.step(lift + 4.9)
@@ -103,13 +103,13 @@ def test_takeoff_done_at_its_fraction_of_the_takeoff_altitude() -> None:
 def test_a_refused_takeoff_rearms_up_to_its_tries_then_writes_the_vehicle_off() -> None:
     rig = Rig(1, takeoff_tries=2)
     rig.step(float(rig.tl.liftoff_s[0]))
-    assert rig.sent.take() == [(1, "NAV_TAKEOFF")]
+    assert rig.sent.take() == [(1, "DO_CHANGE_SPEED"), (1, "NAV_TAKEOFF")]
     refused = CommandResult(1, "NAV_TAKEOFF", False, 4, 1, CommandRejected(1, "NAV_TAKEOFF", "FAILED", "not armed"))
     rig.states[0].armed = False  # it disarmed itself on the ground (DISARM_DELAY)
     rig.sent.done[-1](refused)
     assert rig.sent.take() == [(1, "arm")] and Role(rig.roles.role[0]) == Role.TAKEOFF
     rig.sent.done[-1](CommandResult(1, "arm", True, 0, 1))
-    assert rig.sent.take() == [(1, "NAV_TAKEOFF")]
+    assert rig.sent.take() == [(1, "DO_CHANGE_SPEED"), (1, "NAV_TAKEOFF")]
     rig.sent.done[-1](refused)  # the second try is refused too: it stays on the ground
     assert Role(rig.roles.role[0]) == Role.OUT and rig.sent.take() == [(1, "disarm")]
     assert rig.kinds()[-1] == "command_failed"
@@ -271,3 +271,24 @@ def test_every_threshold_is_a_flag() -> None:
                  "--abort-column-m", "--abort-clearance-m", "--abort-land-margin-m", "--end-wait-s"):
         assert flag in text, flag
     assert "(default: 0.5) [> 0 and <= 10 m]" in text
+
+
+def test_takeoff_climbs_at_the_plans_climb_speed() -> None:
+    """Before NAV_TAKEOFF: DO_CHANGE_SPEED type 2 (climb) at the plan's mean climb from liftoff (0.2 m) to
+    the takeoff altitude (the line show: 6 m in 5 s, smoothstep), so the takeoff does not run ahead of
+    the plan at the vehicle's own 2.5 m/s; a refusal is an event and the takeoff goes on; off with
+    takeoff_climb_match=False."""
+    rig = Rig(1)
+    params: list[tuple[float, ...]] = []
+    orig = rig.sent.send_command
+    rig.sent.send_command = lambda sysid, cid, p, done=None: (params.append(p), orig(sysid, cid, p, done))[1]  # type: ignore[method-assign]
+    rig.step(float(rig.tl.liftoff_s[0]))
+    assert rig.sent.take() == [(1, "DO_CHANGE_SPEED"), (1, "NAV_TAKEOFF")]
+    want = (2.5 - 0.2) / float(rig.tl.handover_s[0] - rig.tl.liftoff_s[0])
+    assert params[0][:2] == (2, pytest.approx(want)) and 0.5 < want < 2.5
+    rig.sent.done[0](CommandResult(1, "DO_CHANGE_SPEED", False, 3, 1,
+                                   CommandRejected(1, "DO_CHANGE_SPEED", "UNSUPPORTED", "")))
+    assert rig.kinds() == ["command_failed"] and Role(rig.roles.role[0]) == Role.TAKEOFF
+    off = Rig(1, takeoff_climb_match=False)
+    off.step(float(off.tl.liftoff_s[0]))
+    assert off.sent.take() == [(1, "NAV_TAKEOFF")]
