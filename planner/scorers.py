@@ -199,7 +199,7 @@ class Scorer:
         for start in range(0, n, self.batch_size):
             stop = min(n, start + self.batch_size)
             spans += _parts(start, stop, self.encoder_threads())
-        if self.encoder_threads() == 1:
+        if self.encoder_threads() == 1 or n < MIN_THREADED:
             done = np.concatenate([self._embed(pixels, a, b) for a, b in spans])
             return lambda: done
         pool = encoder_pool(self.encoder_threads())
@@ -229,6 +229,12 @@ class Scorer:
 #: The smallest part of a batch the encoder threads get (fewer images cost more each; below 4 images
 #: the model's kernels, and so its embeddings, differ: see planner.shape.MIN_SHARED_BATCH).
 MIN_PART = 64
+
+
+#: Fewer images than this are encoded on the caller's thread, with torch's own threads: a single-threaded
+#: pass of the embedded model over 4-15 images gives other last bits than over more (a two-threaded
+#: one does not), so the encoder threads only see batches of this many or more.
+MIN_THREADED = 16
 
 
 def _parts(start: int, stop: int, threads: int) -> list[tuple[int, int]]:

@@ -139,6 +139,21 @@ def test_encoder_threads_give_the_same_embeddings_and_scores(tiny) -> None:
     assert serial.shape == (150,) and np.array_equal(serial, threaded)
 
 
+def test_the_embedded_models_encoder_threads_match_one_pass_for_every_batch_size() -> None:
+    """For the shipped model, embeddings from the encoder threads equal those of one two-threaded pass
+    over a full batch, whatever the batch's size (small ones go to the caller's thread)."""
+    from planner.scorers import MIN_THREADED, create_scorer
+
+    scorer = create_scorer("embedded", device="cpu")
+    rng = np.random.default_rng(5)
+    masks = rng.uniform(size=(200, scorer.image_size, scorer.image_size)) < rng.uniform(0.2, 0.8, size=(200, 1, 1))
+    scorer.workers = 1
+    want = scorer.encode_masks(masks, (0, 120, 255))
+    scorer.workers = 2
+    for n in (4, 5, 9, MIN_THREADED - 1, MIN_THREADED, 17, 40, 64, 129, 200):
+        assert np.array_equal(scorer.encode_masks(masks[:n], (0, 120, 255)), want[:n]), n
+
+
 def test_fingerprint_follows_the_weights(tiny_model_dir: Path, tmp_path: Path) -> None:
     import shutil
 
