@@ -244,20 +244,24 @@ def _simple_polygons(tris: list[Triangulation], kept: list[np.ndarray]) -> list[
     count = np.bincount(b_owner, minlength=len(todo))
     nxt = np.full(offsets[-1], -1, dtype=np.int64)
     nxt[src] = dst
-    step = nxt.tolist()
     firsts, first_at = np.unique(b_owner, return_index=True)  # each formation's first boundary edge
-    start_of = dict(zip(firsts.tolist(), src[first_at].tolist(), strict=True))
-    for f, n in enumerate(todo):
-        if lost[f] or pinched[f] or count[f] == 0:
-            continue
-        start = start_of[f]
-        loop = [start]
-        cur = step[start]
-        while cur != start and len(loop) <= count[f]:
-            loop.append(cur)
-            cur = step[cur]
-        if len(loop) == count[f]:
-            out[n] = np.asarray(loop, dtype=np.int64) - offsets[f]
+    start = np.full(len(todo), -1, dtype=np.int64)
+    start[firsts] = src[first_at]
+    walkers = np.flatnonzero(~lost & ~pinched & (count > 0))
+    if not len(walkers):
+        return out
+    # every formation's boundary followed from its first edge, all at once: one polygon when the walk
+    # first comes back to its start after exactly its number of boundary edges
+    length = int(count[walkers].max())
+    walk = np.empty((length + 1, len(walkers)), dtype=np.int64)
+    walk[0] = start[walkers]
+    for s in range(1, length + 1):
+        walk[s] = nxt[walk[s - 1]]
+    back = walk[1:] == walk[0]
+    first_back = np.where(back.any(axis=0), np.argmax(back, axis=0) + 1, -1)
+    for w in np.flatnonzero(first_back == count[walkers]):
+        f = walkers[w]
+        out[todo[f]] = walk[: count[f], w] - offsets[f]
     return out
 
 
