@@ -244,11 +244,16 @@ def _parts(start: int, stop: int, threads: int) -> list[tuple[int, int]]:
     return list(zip(cuts[:-1], cuts[1:], strict=True))
 
 
-@functools.cache
 def encoder_pool(threads: int):
     """The process's encoder threads (a ``ThreadPoolExecutor``), each running torch with one thread of
     its own: torch's thread count is per thread once a thread has used it, so it is set to 1 while
-    the threads start and put back after (the caller's own count is unchanged)."""
+    the threads start and put back after (the caller's own count is unchanged). A forked child (the
+    training's dataset workers) gets threads of its own."""
+    return _encoder_pool(threads, os.getpid())
+
+
+@functools.cache
+def _encoder_pool(threads: int, pid: int):
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
