@@ -11,11 +11,15 @@ onboard (.skyb over MAVLink FTP, DATA16 start and status), per size:
 
 The show: ``grid_show(n)``, n drones on a square grid 4 m apart (homes), all take off to 6 m, slide 4 m
 north together, hold 2 s, come back and land (23 s; as tests/gcs/showkit.line_show, on a grid). No planner.
+``--show FILE`` adds a planned show (its drone count is the size), e.g. the 1,000-drone one.
 
-One MAVLink network holds at most 250 vehicles (system ids 1..250): sizes above 250 are refused (the
-fleet and the ground station key vehicles by system id; several networks are not implemented).
+More than 250 vehicles are several MAVLink networks of 250 (vehicle k: network k // 250, sysid k % 250 + 1,
+each on its own port), on both sides, as ``clipswarm rehearse`` runs them. Per size also: the SITL
+fleet's peak memory (its processes' RSS, sampled) and the wall time.
 
-    nice -n 10 .venv/bin/python bench/onboard_scale.py --sizes 100,250 [--profile prof.txt]
+    nice -n 10 .venv/bin/python bench/onboard_scale.py --sizes 100,300 [--profile prof.txt]
+    flock /tmp/clipswarm-heavy.lock nice -n 5 .venv/bin/python bench/onboard_scale.py --sizes '' \
+        --show big.json --speedup 0.25
 """
 
 from __future__ import annotations
@@ -47,7 +51,24 @@ from shows.io import read_show, write_show  # noqa: E402
 from shows.model import Drone, LightProgram, SafetyEnvelope, Show, Trajectory  # noqa: E402
 from tests.ports import free_udp_base  # noqa: E402
 
-MAX_PER_NETWORK = 250
+
+def fleet_rss_mb(pid: int) -> float:
+    """Resident memory of process ``pid`` and its children (Linux /proc), MB; NaN when unreadable."""
+    total, todo, seen = 0, [pid], set()
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        try:
+            for line in Path(f"/proc/{p}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+            for task in Path(f"/proc/{p}/task").iterdir():
+                todo += [int(c) for c in (task / "children").read_text().split()]
+        except (OSError, ValueError):
+            continue
+    return total / 1024.0 if seen else math.nan
 
 
 def grid_show(n: int, spacing_m: float = 4.0, alt_m: float = 6.0, move_m: float = 4.0, hold_s: float = 2.0) -> Show:
@@ -83,6 +104,10 @@ class StartSampler:
         self.wall_last = 0.0
         self.ticks = 0
         self.own_cpu_s = 0.0
+        #: the SITL fleet's process id (for its memory) and the peak seen
+        self.sitl_pid: int | None = None
+        self.rss_peak_mb = 0.0
+        self._rss_next = 0.0
 
     def on_flight(self, f) -> None:  # noqa: ANN001 - gcs.flight.Flight or None
         if f is None:
@@ -108,6 +133,9 @@ class StartSampler:
             self.cpu_show0, self.t_show0, self.wall_show0 = time.process_time(), t, time.monotonic()
         self.cpu_last, self.t_last, self.wall_last = time.process_time(), t, time.monotonic()
         now = time.monotonic()
+        if self.sitl_pid is not None and now >= self._rss_next:
+            self._rss_next = now + 5.0
+            self.rss_peak_mb = max(self.rss_peak_mb, fleet_rss_mb(self.sitl_pid))
         for i, link in enumerate(f.fleet.links):
             st = link.state
             if st.show_status is None or st.show_status_wall_s == self.seen[i]:
@@ -123,14 +151,15 @@ class StartSampler:
             self.hi[i] = min(self.hi[i], arrived - e + (1.0 if e <= 0 else 0.0))
 
 
-def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profile: Path | None) -> dict:
-    """One rehearsal of ``grid_show(n)`` onboard; the figures."""
-    if n > MAX_PER_NETWORK:
-        raise SystemExit(f"{n} vehicles: one MAVLink network holds at most {MAX_PER_NETWORK} (system ids "
-                         "1..250); several networks are not implemented")
+def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profile: Path | None,
+             show_path: Path | None = None, reports: Path | None = None) -> dict:
+    """One rehearsal onboard of ``grid_show(n)`` (or of the show in ``show_path``, n its drones); the figures."""
     with tempfile.TemporaryDirectory(prefix="onboard-scale-") as tmp:
         path = Path(tmp) / "grid.json"
-        write_show(grid_show(n), path)
+        if show_path is None:
+            write_show(grid_show(n), path)
+        else:
+            path = show_path
         ctl = Path(tmp) / "faults.ctl"
         ctl.write_text("")
         base = free_udp_base(n)
@@ -140,6 +169,9 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
         w0 = time.monotonic()
         with sitl:
             w_ready = time.monotonic()
+            assert sitl.proc is not None
+            sampler.sitl_pid = sitl.proc.pid
+            sampler.rss_peak_mb = fleet_rss_mb(sitl.proc.pid)
             cfg = FlightConfig(mode="onboard", speedup=speedup, clock="vehicle")
             cfg = dataclasses.replace(cfg, onboard=dataclasses.replace(cfg.onboard, status_hz=status_hz))
             prof = cProfile.Profile() if profile else None
@@ -148,7 +180,8 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
             if prof:
                 prof.enable()
             out = fly_show(read_show(path), [("127.0.0.1", base + i) for i in range(n)], None, cfg,
-                           PreflightConfig(), LinkConfig(), Outputs(Path(tmp) / "report.json"),
+                           PreflightConfig(), LinkConfig(),
+                           Outputs((reports / f"onboard-{n}.json") if reports else Path(tmp) / "report.json"),
                            on_flight=sampler.on_flight, on_tick=sampler.on_tick)
             if prof:
                 prof.disable()
@@ -169,7 +202,8 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
     cpu_show = sampler.cpu_last - (sampler.cpu_show0 or sampler.cpu_last) - sampler.own_cpu_s
     onb = rep.get("onboard", {})
     res = {
-        "vehicles": n, "speedup": speedup, "control_hz": control_hz, "status_hz": status_hz,
+        "vehicles": n, "show": "grid" if show_path is None else str(show_path), "networks": -(-n // 250),
+        "speedup": speedup, "sitl_rss_peak_mb": round(sampler.rss_peak_mb), "control_hz": control_hz, "status_hz": status_hz,
         "sitl_start_wall_s": round(w_ready - w0, 1), "fly_wall_s": round(w_flown, 1),
         "upload_s": onb.get("upload_s"), "upload_bytes": onb.get("upload_bytes"),
         "upload_retries": onb.get("upload_retries"), "upload_resumes": onb.get("upload_resumes"),
@@ -185,6 +219,7 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
         "ticks": sampler.ticks, "bench_sampler_cpu_s": round(sampler.own_cpu_s, 3),
         "sitl_rtf": rtf, "landed": rep.get("landed"), "flown": rep.get("flown"),
         "closest_pair_m": (rep.get("closest_pair") or {}).get("distance_m"),
+        "closest_pair": rep.get("closest_pair"),
         "sitl_crashes": crashed,
         "missed_start": onb.get("missed_start"), "flew_unheard": onb.get("flew_unheard"),
     }
@@ -199,35 +234,43 @@ def run_size(n: int, speedup: float, control_hz: float, status_hz: float, profil
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", default="100,250", help="comma-separated fleet sizes (at most 250 each: one MAVLink network)")
-    p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second asked of the fleet")
+    p.add_argument("--sizes", default="100,300", help="comma-separated fleet sizes of the synthetic grid show "
+                   "(more than 250: several MAVLink networks of 250)")
+    p.add_argument("--show", type=Path, action="append", default=[],
+                   help="also fly this planned show file (its drone count is the size); repeatable")
+    p.add_argument("--speedup", default="1", help="simulated seconds per wall second asked of the fleet: one value, "
+                   "or one per run (sizes, then shows), comma-separated")
     p.add_argument("--control-hz", type=float, default=50.0, choices=(25.0, 50.0, 100.0))
     p.add_argument("--status-hz", type=float, default=2.0, help="DATA16 show status rate asked of each vehicle")
     p.add_argument("--profile", type=Path, help="cProfile the ground station (of the last size) into this text file")
     p.add_argument("--json", type=Path, help="write the results here too")
+    p.add_argument("--reports", type=Path, help="keep each run's flight report (onboard-N.json + PNG) in this folder")
     args = p.parse_args(argv)
-    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    too_big = [s for s in sizes if s > MAX_PER_NETWORK]
-    if too_big:
-        print(f"onboard_scale: {too_big}: one MAVLink network holds at most {MAX_PER_NETWORK} vehicles "
-              "(system ids 1..250); several networks are not implemented", file=sys.stderr)
+    runs: list[tuple[int, Path | None]] = [(int(s), None) for s in args.sizes.split(",") if s.strip()]
+    runs += [(read_show(s).drone_count, s) for s in args.show]
+    speedups = [float(x) for x in args.speedup.split(",") if x.strip()]
+    if len(speedups) not in (1, len(runs)):
+        print(f"onboard_scale: --speedup: give one value or {len(runs)}", file=sys.stderr)
         return 2
+    speedups = speedups * len(runs) if len(speedups) == 1 else speedups
     results = []
-    for k, n in enumerate(sizes):
-        r = run_size(n, args.speedup, args.control_hz, args.status_hz,
-                     args.profile if k == len(sizes) - 1 else None)
+    for k, (n, show_path) in enumerate(runs):
+        r = run_size(n, speedups[k], args.control_hz, args.status_hz,
+                     args.profile if k == len(runs) - 1 else None, show_path, args.reports)
         results.append(r)
         print(json.dumps(r), flush=True)
-    print("| vehicles | upload (fleet) | start spread (bounds) | GCS CPU / vehicle / show s | GCS core share "
-          "(monitoring) | SITL RTF | landed | closest pair | crashes |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| vehicles (networks), show | upload (fleet) | start spread (bounds) | GCS CPU / vehicle / show s | "
+          "GCS core share (monitoring) | SITL RTF (asked) | landed, flown | closest pair | crashes | SITL memory | wall |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         per = r["gcs_cpu_per_vehicle_per_show_s"]
         share = r["gcs_cpu_s_show"] / r["show_wall_s"] if r["show_wall_s"] else math.nan
         lo, hi = r["start_spread_s_bounds"]
-        print(f"| {r['vehicles']} | {r['upload_s']} s | {lo:.2f}..{hi:.2f} s | "
-              f"{per * 1e3:.3f} ms | ~{share:.2f} | {r['sitl_rtf']:.2f} | {r['landed']} | "
-              f"{r['closest_pair_m']} m | {r['sitl_crashes']} |")
+        show = "grid" if r["show"] == "grid" else Path(r["show"]).name
+        print(f"| {r['vehicles']} ({r['networks']}), {show} | {r['upload_s']} s ({r['upload_bytes']} B) | "
+              f"{lo:.2f}..{hi:.2f} s | {per * 1e3:.3f} ms | ~{share:.2f} | {r['sitl_rtf']:.2f} ({r['speedup']:g}) | "
+              f"{r['landed']}, {r['flown']} | {r['closest_pair_m']} m | {r['sitl_crashes']} | "
+              f"{r['sitl_rss_peak_mb'] / 1024:.1f} GB | {r['sitl_start_wall_s'] + r['fly_wall_s']:.0f} s |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     return 0
