@@ -51,6 +51,8 @@ INTERPOLATION_V1 = "cubic-hermite"
 #: Bounds on what a show file may hold (beyond them a file is refused, naming the field).
 MAX_FILE_BYTES = 1 << 30
 MAX_TIME_S = 86_400.0
+#: Shortest time between two keyframes (Skybrush's own files count in milliseconds).
+MIN_STEP_S = 1e-3
 MAX_ABS_POS_M = 1.0e6
 MAX_ABS_VEL_M_S = 1.0e4
 MAX_ABS_SCORE = 1.0e6
@@ -488,6 +490,9 @@ def _times(v: Any, name: str) -> np.ndarray:
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if len(bad):
         raise ShowFileError(name, f"times must be strictly increasing (index {int(bad[0]) + 1})")
+    close = np.nonzero(np.diff(t) < MIN_STEP_S)[0]
+    if len(close):  # a shorter segment's accelerations overflow (1 / h²), and no flight controller resolves it
+        raise ShowFileError(name, f"times must be at least {MIN_STEP_S * 1e3:g} ms apart (index {int(close[0]) + 1})")
     if t[0] < 0:
         raise ShowFileError(name, "times must be >= 0")
     return t

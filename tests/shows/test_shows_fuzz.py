@@ -103,6 +103,20 @@ def test_review_too_fine_for_the_show_is_refused(tmp_path: Path) -> None:
         ReviewConfig(dt_s=0.01).check_frames(_long_show(3_000.0))
 
 
+@pytest.mark.parametrize("part", ["trajectory", "lights"])
+def test_keyframes_closer_than_a_millisecond_are_a_named_error(part: str) -> None:
+    """A time step too short to fly (hypothesis found 1.5e-236 s: its accelerations divided by zero)
+    is refused with the field and the index named; 1 ms is still read."""
+    d = _golden()
+    t = d["drones"][1][part]["t_s"]
+    t[1] = t[0] + 1.5e-236
+    with pytest.raises(ShowFileError, match=r"at least 1 ms apart \(index 1\)") as err:
+        show_from_json(json.dumps(d))
+    assert err.value.field == f"drones[1].{part}.t_s"
+    t[1] = t[0] + 1e-3
+    show_from_json(json.dumps(d))
+
+
 def _long_show(duration_s: float) -> Show:
     d = _golden()
     for dr in d["drones"]:

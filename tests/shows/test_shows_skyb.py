@@ -5,6 +5,7 @@ files in bench/peer_skyb.py."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
@@ -15,7 +16,7 @@ import pytest
 
 from clipswarm.cli import main
 from shows.errors import ExportError, SkybFormatError
-from shows.io import write_show
+from shows.io import show_to_dict, write_show
 from shows.model import Drone, LightProgram, Show, Trajectory
 from shows.skyb import crc32_ap, decode_trajectory_block, encode_drone, read_skyb, write_skyb_dir
 from shows.skybrush import encode_light_program
@@ -162,10 +163,13 @@ def test_bad_input_is_one_line_and_changes_nothing(tmp_path: Path, capsys) -> No
     close = Trajectory([0.0, 5.0, 5.0004, 9.0], [[0, 0, 0], [0, 0, 5], [0, 0, 5.0001], [0, 0, 6]], np.zeros((4, 3)))
     bad = Show(drones=(good.drones[0], Drone(1, d.home_m, close, d.lights), good.drones[2]))
     src = tmp_path / "bad.json"
-    write_show(bad, src)
+    src.write_text(json.dumps(show_to_dict(bad)), encoding="utf-8")  # write_show refuses it: the writer reads back
     assert main(["export", str(src), "--to", "skyb", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "drone 2: trajectory keyframes 1 and 2" in err and "less than 1 ms apart" in err
+    # the reader refuses it before the exporter sees it; the exporter's own check guards shows built in memory
+    assert err.count("\n") == 0 and "drones[1].trajectory.t_s" in err and "at least 1 ms apart (index 2)" in err
+    with pytest.raises(ExportError, match="drone 2: trajectory keyframes 1 and 2 .*less than 1 ms apart"):
+        encode_drone(bad, 1)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # all or nothing
     assert sorted(os.listdir(tmp_path)) == ["bad.json", "skyb"]  # no temp left behind
     far = Trajectory([0.0, 10.0], [[0, 0, 0], [5000.0, 0, 10]], np.zeros((2, 3)))
