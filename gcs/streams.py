@@ -46,6 +46,10 @@ def show_streams(telemetry_hz: float) -> tuple[Stream, ...]:
     )
 
 
+#: a vehicle whose streams have not begun is asked again this often while the pre-flight waits, s
+REASK_S = 5.0
+
+
 class StreamRequests:
     """Asks every vehicle for ``streams`` and remembers how each vehicle answered."""
 
@@ -60,6 +64,11 @@ class StreamRequests:
         self.asked_wall_s = math.inf
         #: sysid -> when its requests went out (later than ``asked_wall_s`` for a vehicle that connected late)
         self.asked_at: dict[int, float] = {}
+        #: sysid -> when its requests last went out, and whether that round is through (every ACK in)
+        self._last_ask: dict[int, float] = {}
+        self._round_done: dict[int, bool] = {}
+        #: sysid -> rounds asked again (a vehicle that was asked during its boot)
+        self.reasked: dict[int, int] = {}
 
     def send(self) -> None:
         """SET_MESSAGE_INTERVAL for every stream, and REQUEST_MESSAGE for the home and the origin (each
@@ -70,11 +79,33 @@ class StreamRequests:
         self.ask_reachable()
 
     def ask_reachable(self) -> None:
-        """Ask every vehicle not asked yet whose link can now carry the requests."""
+        """Ask every vehicle not asked yet whose link can now carry the requests; ask again, every
+        ``REASK_S``, one whose asked streams have not begun although it answered them: ArduPilot 4.5.7
+        acknowledges a SET_MESSAGE_INTERVAL at its boot and then forgets it (its intervals are set from
+        the stream rates once booted), which is when a ``tcpin:`` vehicle connects (a GCS's requests
+        in the first second after the connection: ACCEPTED, and no LOCAL_POSITION_NED, SYS_STATUS or
+        GPS_RAW_INT in the next 55 s; asked again, they began at once)."""
+        now = time.monotonic()
         for link in self.fleet.links:
-            if link.sysid not in self.asked_at and link.transport.can_send():
-                self.asked_at[link.sysid] = time.monotonic()
-                self._ask(link, 0)
+            sysid = link.sysid
+            if sysid not in self.asked_at:
+                if link.transport.can_send():
+                    self.asked_at[sysid] = now
+                    self._round(link, now)
+            elif (self._round_done.get(sysid) and now - self._last_ask[sysid] >= REASK_S
+                  and self._missing(link)):
+                self.reasked[sysid] = self.reasked.get(sysid, 0) + 1
+                self._round(link, now)
+
+    def _round(self, link: Link, now: float) -> None:
+        self._last_ask[link.sysid] = now
+        self._round_done[link.sysid] = False
+        self._ask(link, 0)
+
+    def _missing(self, link: Link) -> bool:
+        """Whether a required stream the vehicle did not refuse has not come at all."""
+        return any(s.required and s.need_hz > 0 and not link.state.arrivals.get(s.name)
+                   and self.refused.get((link.sysid, s.name), "no answer") == "no answer" for s in self.streams)
 
     def _ask(self, link: Link, k: int) -> None:
         # one SET_MESSAGE_INTERVAL in flight per vehicle (an ACK names only the command): chain them
@@ -82,12 +113,15 @@ class StreamRequests:
             for name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
                 msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
                 self.fleet.send_command(link.sysid, mavlink.MAV_CMD_REQUEST_MESSAGE, (msg_id,))
+            self._round_done[link.sysid] = True
             return
         s = self.streams[k]
 
         def done(r: CommandResult, s: Stream = s) -> None:
             if not r.ok:
                 self.refused[(link.sysid, s.name)] = "no answer" if r.result is None else str(r.error).rsplit(": ", 1)[-1]
+            else:
+                self.refused.pop((link.sysid, s.name), None)  # answered when asked again
             self._ask(link, k + 1)
 
         self.fleet.send_command(link.sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (s.msg_id, 1e6 / s.hz), done=done)

@@ -118,3 +118,32 @@ def test_ardupilot_fleet_command_keeps_to_loopback(tmp_path) -> None:
     assert pairs["--serial0"] == "udpclient:127.0.0.1:14701"
     assert pairs["--serial1"] == "none:1" and pairs["--serial2"] == "none:2"
     assert not any(a.startswith(("tcp:", "--serial3")) for a in cmd)
+
+
+def test_streams_forgotten_at_boot_are_asked_again(free_ports) -> None:
+    """ArduPilot 4.5.7 acknowledges SET_MESSAGE_INTERVAL at its boot and then forgets it (seen on the
+    binary: a tcpclient: vehicle asked in its first second sent no LOCAL_POSITION_NED for 55 s; asked
+    again, at once). Here the vehicles' intervals are put back to their boot defaults right after they
+    acknowledged every request, as ArduPilot's boot does: the requests go out again and the streams come."""
+    from gcs.streams import REASK_S, StreamRequests, show_streams
+
+    show = line_show(2)
+    base = free_ports(2)
+    addrs = [("tcpin", "127.0.0.1", base + i) for i in range(2)]
+    with SitlThread(_homes(show), base, SPEEDUP, tcp_client=True) as sitl, Fleet(addrs, config=FAST_LINKS) as fleet:
+        req = StreamRequests(fleet, show_streams(10.0))
+        req.send()
+        assert fleet.wait(lambda: (req.ask_reachable(), all(req._round_done.get(s) for s in (1, 2)))[1], 5.0)
+
+        def forget(w) -> None:
+            for ep in w.endpoints.values():
+                ep.intervals = dict(ep.default_intervals)
+
+        sitl.call(forget)
+        fleet.poll(0.3)
+        for lk in fleet.links:
+            lk.state.arrivals.clear()
+        assert fleet.wait(lambda: (req.ask_reachable(),
+                                   all(lk.state.arrivals.get("LOCAL_POSITION_NED") for lk in fleet.links))[1],
+                          REASK_S + 5.0)
+        assert req.reasked == {1: 1, 2: 1}
