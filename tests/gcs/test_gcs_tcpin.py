@@ -27,6 +27,35 @@ FAST_LINKS = LinkConfig(ack_timeout_s=0.3, retries=2)
 CMD = [sys.executable, "-c", "import sys; from clipswarm.cli import main; sys.exit(main())", "sitl"]
 
 
+@pytest.fixture
+def free_ports():
+    """free_ports(n): a base of n consecutive ports free for UDP and TCP on 127.0.0.1, picked by the OS
+    (not the shared fixture's 21000+ counter, which another test session running at the same time
+    walks too: a TCP client would connect to that session's listener)."""
+    import socket
+
+    from tests.ports import free_udp_base
+
+    def get(n: int) -> int:
+        for _ in range(100):
+            base = free_udp_base(n)
+            socks = []
+            try:
+                for port in range(base, base + n):
+                    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                    socks.append(s)
+                    s.bind(("127.0.0.1", port))
+                return base
+            except OSError:
+                continue
+            finally:
+                for s in socks:
+                    s.close()
+        raise RuntimeError("no free ports")
+
+    return get
+
+
 def _homes(show):
     return [(d.home_m[1], d.home_m[0]) for d in show.drones]
 
