@@ -17,6 +17,7 @@ torch pass with torch's own threads (the encoder before the encoder threads), fo
 
     .venv/bin/python bench/search_profile.py --words 4
     .venv/bin/python bench/search_profile.py --words 4 --library 0 --min-gap 0 --trust-iou 0   # the paper's settings
+    .venv/bin/python bench/search_profile.py --word-list avocado,balloon --alternate 4   # encoder threads on / off
 """
 
 from __future__ import annotations
@@ -158,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--library", type=int, default=SearchConfig.library)
     ap.add_argument("--trust-iou", type=float, default=SearchConfig.trust_iou)
     ap.add_argument("--rounds", type=int, default=3, help="rounds of the bare encoder per word (median)")
+    ap.add_argument("--alternate", type=int, default=0, metavar="ROUNDS",
+                    help="instead: ROUNDS rounds of the words with the encoder threads on and off in turn (one process, "
+                    "so that other load hits both alike); prints the median seconds per word of each")
     ap.add_argument("--threads", type=int, default=0,
                     help="encoder threads (Scorer.workers); 0: one per torch thread, 1: one torch pass")
     args = ap.parse_args(argv)
@@ -175,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
           f"trust_iou={cfg.trust_iou}, seed={args.seed}")
     shape_mod.search_shape_outcome(words[0], scorer, SearchConfig(population=64, iterations=2, n_best=8,
                                    library=cfg.library, min_gap=cfg.min_gap, trust_iou=cfg.trust_iou), 0)  # warm-up
+    if args.alternate:
+        return alternate(scorer, words, cfg, args.seed, args.alternate)
     total = dict.fromkeys((*STAGES, "rest"), 0.0)
     wall_sum = search_sum = bare_sum = 0.0
     evals = encoded = 0
@@ -205,6 +211,23 @@ def main(argv: list[str] | None = None) -> int:
           f"({encoded} of {evals} evaluations encoded, the rest from the cache)")
     print(f"bare encoder on the same evaluations: {bare_sum / n:.2f} s per word, {evals / bare_sum:.0f} images/s; "
           f"pipeline / bare encoder = {bare_sum / search_sum:.2f}")
+    return 0
+
+
+def alternate(scorer, words: list[str], cfg: SearchConfig, seed: int, rounds: int) -> int:
+    """The words searched with the encoder threads (workers 0) and one torch pass (workers 1) in
+    turn, the order swapped every round: median seconds per word of each."""
+    times: dict[int, list[float]] = {0: [], 1: []}
+    for r in range(rounds):
+        for workers in (0, 1) if r % 2 == 0 else (1, 0):
+            scorer.workers = workers
+            t = time.perf_counter()
+            for word in words:
+                shape_mod.search_shape_outcome(word, scorer, cfg, seed)
+            times[workers].append((time.perf_counter() - t) / len(words))
+            print(f"round {r}: {'encoder threads' if workers == 0 else 'one torch pass'} {times[workers][-1]:.3f} s per word",
+                  flush=True)
+    print(f"median s per word: encoder threads {np.median(times[0]):.3f}, one torch pass {np.median(times[1]):.3f}")
     return 0
 
 
