@@ -1,5 +1,6 @@
 """A fleet of a user's own ArduPilot Copter SITL binaries for ``clipswarm rehearse --autopilot
-arducopter:PATH``: one process per drone (``-I i --sysid i+1``), homes from the show, stock
+arducopter:PATH``: one process per drone (``-I i``, system id as :func:`gcs.links.network_of` gives it:
+``i+1`` up to 250 drones), homes from the show, stock
 ``copter.parm`` defaults, serial0 connected out to loopback only (``udpclient:127.0.0.1:PORT``; the
 ground station listens there, ``udpin:``), SERIAL1/2 off (``none:``; by default they are TCP servers on
 every interface). Nothing is added at boot: what a show needs is set by the
@@ -22,6 +23,7 @@ from pathlib import Path
 
 from gcs.errors import ConfigError
 from gcs.frames import show_xy_to_ne
+from gcs.links import network_of
 from shows.model import Show
 
 #: ArduPilot SITL's CMAC field, where a show without a geodetic origin is placed (as clipswarm sitl)
@@ -94,7 +96,7 @@ class ArduPilotFleet:
     def command(self, i: int, home: tuple[float, float, float, float]) -> list[str]:
         """The command line of instance ``i``."""
         cmd = [str(self.binary), "--model", "quad", "--speedup", f"{self.speedup:g}", "-I", str(i),
-               "--sysid", str(i + 1), "-w", "--home", ",".join(f"{x:.8f}" for x in home),
+               "--sysid", str(network_of(i)[1]), "-w", "--home", ",".join(f"{x:.8f}" for x in home),
                "--serial0", f"udpclient:127.0.0.1:{self.base_port + i}",
                # SERIAL1/2 default to TCP servers on every interface (tcp:2, tcp:3 = 5762/5763 + 10 i): off
                *SERIALS_OFF]
