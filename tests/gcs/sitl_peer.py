@@ -22,7 +22,17 @@ class SitlThread:
                  tcp_client: bool = False) -> None:
         specs = [VehicleSpec(i, first_sysid + i, base_port + i, h, udp_client, tcp_server, tcp_client)
                  for i, h in enumerate(homes_ne_m)]
-        self.world = World(specs, vehicle_cfg=vehicle or VehicleConfig(), signing_key=signing_key)
+        self._setup(World(specs, vehicle_cfg=vehicle or VehicleConfig(), signing_key=signing_key), speedup)
+
+    @classmethod
+    def of_specs(cls, specs: list[VehicleSpec], speedup: float = 4.0) -> SitlThread:
+        """Vehicles made elsewhere (e.g. ``sitl.fleet.make_specs``: several networks), stepped the same way."""
+        sitl = cls.__new__(cls)
+        sitl._setup(World(specs), speedup)
+        return sitl
+
+    def _setup(self, world: World, speedup: float) -> None:
+        self.world = world
         self.speedup = speedup
         self._stop = threading.Event()
         self._lock = threading.Lock()

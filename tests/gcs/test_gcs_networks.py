@@ -8,9 +8,6 @@ SITL vehicles (JSBSim + MAVLink over UDP) on networks of two, so three of them s
 
 from __future__ import annotations
 
-import threading
-import time
-
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -20,6 +17,7 @@ from shows.errors import SettingError
 from sitl.errors import ConfigError as SitlConfigError
 from sitl.fleet import FleetConfig, make_specs
 from sitl.world import VehicleSpec, World
+from tests.gcs.sitl_peer import SitlThread
 from tests.ports import free_udp_base
 
 
@@ -56,37 +54,11 @@ def test_a_world_refuses_two_vehicles_with_one_number() -> None:
         World([VehicleSpec(0, 1, base, (0.0, 0.0)), VehicleSpec(1, 1, base + 1, (3.0, 0.0))])
 
 
-class _Sitl:
-    """A World of ``specs`` stepped in a thread at 4x real time."""
-
-    def __init__(self, specs: list[VehicleSpec]) -> None:
-        self.world = World(specs)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        wall0 = time.monotonic()
-        while not self._stop.is_set():
-            self.world.step()
-            ahead = self.world.time_s / 4.0 - (time.monotonic() - wall0)
-            if ahead > 0:
-                time.sleep(ahead)
-
-    def __enter__(self) -> _Sitl:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(5.0)
-        self.world.close()
-
-
 def test_five_vehicles_on_networks_of_two_are_told_apart_by_link_and_sysid() -> None:
     base = free_udp_base(5)
     specs = make_specs(FleetConfig(drones=5, network_size=2, base_port=base), None)
     addresses = [("127.0.0.1", base + i) for i in range(5)]
-    with _Sitl(specs) as sitl:
+    with SitlThread.of_specs(specs) as sitl:
         assert sorted(sitl.world.vehicles) == [1, 2, 3, 4, 5]
         assert [sitl.world.vehicles[k].sysid for k in range(1, 6)] == [1, 2, 1, 2, 1]
         with Fleet(addresses, config=LinkConfig(network_size=2, ack_timeout_s=0.3)) as fleet:

@@ -32,28 +32,9 @@ def free_ports():
     """free_ports(n): a base of n consecutive ports free for UDP and TCP on 127.0.0.1, picked by the OS
     (not the shared fixture's 21000+ counter, which another test session running at the same time
     walks too: a TCP client would connect to that session's listener)."""
-    import socket
-
     from tests.ports import free_udp_base
 
-    def get(n: int) -> int:
-        for _ in range(100):
-            base = free_udp_base(n)
-            socks = []
-            try:
-                for port in range(base, base + n):
-                    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-                    socks.append(s)
-                    s.bind(("127.0.0.1", port))
-                return base
-            except OSError:
-                continue
-            finally:
-                for s in socks:
-                    s.close()
-        raise RuntimeError("no free ports")
-
-    return get
+    return lambda n: free_udp_base(n, also_tcp=True)
 
 
 def _homes(show):
@@ -143,7 +124,7 @@ def test_ardupilot_fleet_command_keeps_to_loopback(tmp_path) -> None:
     show = line_show(2)
     fleet = ArduPilotFleet(tmp_path / "arducopter", show, 14700)
     cmd = fleet.command(1, show_homes(show)[1])
-    pairs = dict(zip(cmd[::1], cmd[1::1]))
+    pairs = dict(zip(cmd[::1], cmd[1::1], strict=False))
     assert pairs["--serial0"] == "udpclient:127.0.0.1:14701"
     assert pairs["--serial1"] == "none:1" and pairs["--serial2"] == "none:2"
     assert not any(a.startswith(("tcp:", "--serial3")) for a in cmd)
