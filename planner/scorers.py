@@ -195,14 +195,14 @@ class Scorer:
         if n == 0:
             empty = np.zeros((0, self.embed_dim), dtype=np.float32)
             return lambda: empty
+        threads = self.encoder_threads()
         spans = []
         for start in range(0, n, self.batch_size):
-            stop = min(n, start + self.batch_size)
-            spans += _parts(start, stop, self.encoder_threads())
-        if self.encoder_threads() == 1 or n < MIN_THREADED:
+            spans += _parts(start, min(n, start + self.batch_size), threads)
+        if threads == 1 or n < MIN_THREADED:
             done = np.concatenate([self._embed(pixels, a, b) for a, b in spans])
             return lambda: done
-        pool = encoder_pool(self.encoder_threads())
+        pool = encoder_pool(threads)
         futures = [pool.submit(self._embed, pixels, a, b) for a, b in spans]
         return lambda: np.concatenate([f.result() for f in futures])
 
