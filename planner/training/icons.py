@@ -31,12 +31,16 @@ TRAIN_SETS: tuple[str, ...] = (
     "twemoji",
     "noto",
 )
+#: Emoji sets that only the shape library reads (:mod:`planner.training.library`): more designers'
+#: drawings of the vocabulary's objects to pick and judge outlines among. The model never sees them.
+#: None of them redraws a reserved design (fluent-emoji's 3D set would, and is left out).
+LIBRARY_SETS: tuple[str, ...] = ("fxemoji", "streamline-emojis", "noto-v1", "emojione")
 #: Sets reserved for evaluation: never trained on, never used for model selection.
 EVAL_SETS: tuple[str, ...] = ("fluent-emoji-flat", "fluent-emoji-high-contrast", "openmoji")
 #: Sets whose icons carry real colours (the silhouette is the alpha channel; the fill is the object's colour).
 COLOUR_SETS: frozenset[str] = frozenset({"twemoji", "noto", "fluent-emoji-flat", "openmoji"})
 EMOJI_SETS: frozenset[str] = frozenset(
-    {"twemoji", "noto", "emojione-monotone", "fluent-emoji-flat", "fluent-emoji-high-contrast", "openmoji"}
+    {"twemoji", "noto", "emojione-monotone", "fluent-emoji-flat", "fluent-emoji-high-contrast", "openmoji", *LIBRARY_SETS}
 )
 
 

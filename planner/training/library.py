@@ -2,16 +2,20 @@
 
     .venv/bin/python -m planner.training.library     # writes planner/embedded/shape-library.npz
 
-Per training word, up to :data:`CANDIDATES` typical, mutually distinct silhouettes (highest mean
-mask IoU with the word's other training silhouettes, IoU with each other under
+The reference silhouettes of a word are its training silhouettes and those of the
+:data:`planner.training.icons.LIBRARY_SETS` (emoji sets the model never sees, rendered and named
+the same way, folded onto the training vocabulary; near-duplicates of a word's earlier silhouettes
+dropped). Per training word, up to :data:`CANDIDATES` typical, mutually distinct references
+(highest mean mask IoU with the word's other references, IoU with each other under
 :data:`DISTINCT_IOU`) are resampled to :data:`JUDGE_DRONES` drones, the way a formation flies them,
-and ranked by how recognisable they are *among the training silhouettes of every word*: a
-silhouette judge (:class:`planner.training.judge.SilhouetteJudge`) over the whole train split,
-leaving the candidate's own icon out, ranks the candidate's word among all training words. The
-:data:`PER_WORD` best (lowest rank, then highest IoU with the word) are kept, most recognisable
-first: the search's anchor for a word is its first outline. Only the ``train`` split is used: the
-validation icons and the reserved evaluation sets stay unseen. A minute, from the cached dataset
-(built if missing).
+and ranked by how recognisable they are *among the references of every word*: a silhouette judge
+(:class:`planner.training.judge.SilhouetteJudge`) over all of them, leaving the candidate's own
+icon out, ranks the candidate's word among all training words. Emoji designs come first (a picture
+of the object drawn to be read at a glance, where a UI glyph is a symbol for a function: a key
+glyph is "log in"), then the lowest rank, then the highest IoU with the word. The :data:`PER_WORD`
+best are kept, most recognisable first: the search's anchor for a word is its first outline. Only
+the ``train`` split and the library sets are used: the validation icons and the reserved
+evaluation sets stay unseen. Two to three minutes, from the cached dataset (built if missing).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from planner.library import (
     save_library,
     save_stored_formations,
 )
+from planner.training import icons as icon_sets
 from planner.training.judge import SilhouetteJudge, normalised_mask
 
 PER_WORD = 2
@@ -64,20 +69,77 @@ def recognisability(judge: SilhouetteJudge, ring: np.ndarray, word: str, own: in
     return int((scores > iou).sum()) + 1, iou
 
 
-def build_library(ds, per_word: int = PER_WORD) -> tuple[np.ndarray, list[str]]:
-    """Outlines (K, P, 2) and their words from the dataset's train split, most recognisable first."""
-    by_word: dict[str, list[np.ndarray]] = {}
+Reference = tuple[str, np.ndarray]  # (icon set, normalised ring)
+
+
+def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, ...] = icon_sets.LIBRARY_SETS,
+                            workers: int = 2) -> list[tuple[str, str, np.ndarray]]:
+    """``(set, word, ring)`` of every clean silhouette of ``sets`` whose name is a word of ``vocabulary``
+    (plurals folded onto it), named, rendered and cleaned as the dataset's (:mod:`planner.training.dataset`)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from planner.training.dataset import ROUND_WORDS, is_disc
+    from planner.training.names import head_word, singular
+
+    folder = icon_sets.install_sets(cache)
+    named: list[tuple[icon_sets.Icon, str]] = []
+    for set_name in sets:
+        for icon in icon_sets.load_set(folder, set_name):
+            word = head_word(set_name, icon.name)
+            if word is not None and (word := singular(word, vocabulary)) in vocabulary:
+                named.append((icon, word))
+    icons = [icon for icon, _ in named]
+    if workers > 1 and len(icons) > 200:
+        with ProcessPoolExecutor(workers) as pool:
+            sils = list(pool.map(_outline_job, icons, chunksize=64))
+    else:
+        sils = [_outline_job(icon) for icon in icons]
+    return [(icon.set, word, ring) for (icon, word), ring in zip(named, sils, strict=True)
+            if ring is not None and (word in ROUND_WORDS or not is_disc(ring))]
+
+
+def _outline_job(icon) -> np.ndarray | None:
+    from planner.training.raster import silhouette
+
+    sil = silhouette(icon, False)
+    return None if sil is None else sil.ring
+
+
+def references(ds, extra: list[tuple[str, str, np.ndarray]]) -> dict[str, list[Reference]]:
+    """Each training word's references: its training silhouettes, then the ``extra`` ones (only of
+    training words) that are no near-duplicate (mask IoU over the dataset's ``DUPLICATE_IOU``) of
+    one before them."""
+    from planner.training.dataset import DUPLICATE_IOU, DUPLICATE_MASK_PX, ring_mask
+
+    out: dict[str, list[Reference]] = {}
+    masks: dict[str, list[np.ndarray]] = {}
     for i in ds.indices("train"):
-        by_word.setdefault(ds.words[i], []).append(ds.rings[i])
-    judge = SilhouetteJudge(by_word)
+        out.setdefault(ds.words[i], []).append((ds.sets[i], ds.rings[i]))
+        masks.setdefault(ds.words[i], []).append(ring_mask(ds.rings[i], DUPLICATE_MASK_PX))
+    for set_name, word, ring in extra:
+        if word not in out:
+            continue
+        m = ring_mask(ring, DUPLICATE_MASK_PX)
+        if any(np.count_nonzero(m & r) / max(np.count_nonzero(m | r), 1) > DUPLICATE_IOU for r in masks[word]):
+            continue
+        out[word].append((set_name, ring))
+        masks[word].append(m)
+    return out
+
+
+def build_library(refs: dict[str, list[Reference]], per_word: int = PER_WORD) -> tuple[np.ndarray, list[str]]:
+    """Outlines (K, P, 2) and their words from each word's references (:func:`references`), most
+    recognisable first (see the module docstring)."""
+    judge = SilhouetteJudge({w: [ring for _, ring in v] for w, v in refs.items()})
     first = {w: judge.first_index(w) for w in judge.words}
     outlines, words = [], []
-    for w in sorted(by_word):
-        rings = by_word[w]
+    for w in sorted(refs):
+        rings = [ring for _, ring in refs[w]]
         cands = typical(rings, max(per_word, CANDIDATES))
-        keys = {k: recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
-                                   first[w] + k) for k in cands}
-        for k in sorted(cands, key=lambda k: (keys[k][0], -keys[k][1]))[:per_word]:
+        keys = {k: (refs[w][k][0] not in icon_sets.EMOJI_SETS,
+                    *recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
+                                     first[w] + k)) for k in cands}
+        for k in sorted(cands, key=lambda k: (keys[k][0], keys[k][1], -keys[k][2]))[:per_word]:
             outlines.append(normalise_outline(rings[k]))
             words.append(w)
     return np.stack(outlines), words
@@ -95,7 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.per_word < 1:
         print("library: --per-word must be >= 1", file=sys.stderr)
         return 2
-    outlines, words = build_library(cached_dataset(args.cache), args.per_word)
+    ds = cached_dataset(args.cache)
+    extra = library_set_silhouettes(args.cache, set(ds.vocabulary("train")))
+    outlines, words = build_library(references(ds, extra), args.per_word)
     save_library(outlines, words, args.out)
     stored = save_stored_formations(args.out)
     print(f"library: {len(words)} outlines of {len(set(words))} words -> {args.out} "

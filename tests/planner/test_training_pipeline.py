@@ -21,6 +21,8 @@ HOUSE = "M12 2 L22 11 L19 11 L19 22 L5 22 L5 11 L2 11 Z"
 STAR = "M12 1 L15 9 L23 9 L16.5 14 L19 22 L12 17 L5 22 L7.5 14 L1 9 L9 9 Z"
 DROP = "M12 1 C12 1 4 11 4 16 C4 20 7.5 23 12 23 C16.5 23 20 20 20 16 C20 11 12 1 12 1 Z"
 DISC = "M12 2 A10 10 0 1 0 12.01 2 Z"
+CHIMNEY_HOUSE = "M12 2 L16 5.6 L16 3 L18.5 3 L18.5 7.9 L22 11 L19 11 L19 22 L5 22 L5 11 L2 11 Z"
+FOUR_STAR = "M12 1 L15 9 L23 12 L15 15 L12 23 L9 15 L1 12 L9 9 Z"
 
 
 def _path(d: str, fill: str = "currentColor") -> str:
@@ -57,6 +59,9 @@ def fake_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
                             "heart": _path(HOUSE)})  # ph's regular weight is not a filled variant: skipped
     _write_set(root, "twemoji", {"red-heart": _path(HEART, "#dd2e44"), "droplet": _path(DROP, "#5dadec"),
                                  "house": _path(HOUSE, "#c1694f"), "glowing-star": _path(STAR, "#ffac33")}, 36)
+    # a library-only emoji set: a copy of the heart, another house, a plural star, a word nobody trains
+    _write_set(root, "fxemoji", {"heart": shifted["heart"], "house": _path(CHIMNEY_HOUSE, "#c1694f"),
+                                 "stars": _path(FOUR_STAR, "#ffac33"), "kite": _path(FOUR_STAR)})
     return cache
 
 
@@ -238,6 +243,26 @@ def test_library_keeps_typical_distinct_outlines() -> None:
     picked = typical([tri, square, near, square * 1.1], per_word=2)
     assert picked[0] in (1, 2, 3) and 0 in picked  # a square-like one first, then the distinct triangle
     assert typical([square], per_word=2) == [0]
+
+
+def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache: Path) -> None:
+    from planner.library import normalise_outline
+    from planner.training.library import build_library, library_set_silhouettes, references
+
+    ds = build_dataset(fake_cache, DatasetConfig(sets=("mdi", "fa6-solid", "ph", "twemoji"), eval_sets=(),
+                                                 min_train_icons=2, min_icons_for_val=99, workers=1))
+    vocab = set(ds.vocabulary("train"))
+    extra = library_set_silhouettes(fake_cache, vocab, sets=("fxemoji",), workers=1)
+    assert sorted(w for _, w, _ in extra) == ["heart", "house", "star"]  # plural folded, "kite" untrained
+    refs = references(ds, extra)
+    assert [s for s, _ in refs["heart"]].count("fxemoji") == 0  # a near-duplicate of mdi's heart
+    assert [s for s, _ in refs["house"]].count("fxemoji") == 1 and [s for s, _ in refs["star"]].count("fxemoji") == 1
+    assert set(refs) == vocab and all(s != "fxemoji" for w in vocab for s, _ in refs[w][:-1] if w != "heart")
+    outlines, words = build_library(refs, per_word=2)
+    assert sorted(set(words)) == sorted(vocab)
+    # the four-pointed star is the least typical of the stars, but the only emoji design among them
+    first = outlines[words.index("star")]
+    assert [s for s, ring in refs["star"] if np.allclose(normalise_outline(ring), first)] == ["fxemoji"]
 
 
 def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
