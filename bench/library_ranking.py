@@ -1,16 +1,23 @@
 """Which of a word's library outlines should come first (be the search's anchor)? Ranking rules
-compared on words the tests never use, judged by the *validation* split.
+compared on words the tests never use, judged by silhouettes the builder never saw.
 
-    .venv/bin/python bench/library_ranking.py [--cache DIR]
+    .venv/bin/python bench/library_ranking.py [--cache DIR] [--no-library-sets]
 
-For every training word that has validation silhouettes and is neither a paper word nor a held-out
-word (bench/wordsets.py), the builder's candidates (planner.training.library.typical) are described
-by their leave-one-out training rank and IoU (what the shipped builder sorts by), their typicality
-(mean IoU with the word's training silhouettes), a notch measure (area over the area of its
-morphological closing) and how well the 30-drone ordered formation keeps the outline (polygon IoU).
-Each rule puts one candidate first; the validation-split judge (silhouettes the builder never saw)
-ranks that formation's word among the validation words. Prints top-1 / top-5 of the first outline
-and the top-5 of the better of the first two (the library keeps two).
+For every training word that is neither a paper word nor a held-out word (bench/wordsets.py), the
+builder's candidates (planner.training.library.typical over the word's references: training
+silhouettes plus, unless ``--no-library-sets``, the library-only emoji sets) are described by
+whether they are an emoji design, their leave-one-out rank and IoU among all references (what the
+shipped builder sorts by), their typicality (mean IoU with the word's references), a notch measure
+(area over the area of its morphological closing) and how well the 30-drone ordered formation keeps
+the outline. Each rule puts one candidate first, and two judges rank that formation's word:
+
+* ``val``: the validation split (the training sets' own style mix, mostly UI glyphs);
+* ``other emoji``: twemoji, noto and noto-v1, taken out of the builder's references for this run:
+  other designers' pictures of the objects, the kind of judge the fidelity figures use (their
+  reserved sets are emoji too), without touching a test word or a reserved set.
+
+Prints top-1 / top-5 of the first outline and the top-5 of the better of the first two (the
+library keeps two), per judge.
 """
 
 from __future__ import annotations
@@ -31,28 +38,40 @@ from wordsets import HELDOUT_WORDS  # noqa: E402
 from planner.contour import resample_closed  # noqa: E402
 from planner.library import normalise_outline, simple_formation  # noqa: E402
 from planner.training.dataset import PAPER_WORDS  # noqa: E402
+from planner.training.icons import EMOJI_SETS  # noqa: E402
 from planner.training.judge import SilhouetteJudge, normalised_mask  # noqa: E402
-from planner.training.library import CANDIDATES, JUDGE_DRONES, recognisability, typical  # noqa: E402
+from planner.training.library import CANDIDATES, JUDGE_DRONES, recognisability, references, typical  # noqa: E402
 
 Row = dict[str, float]
 RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
-    "shipped: training rank, then best IoU": lambda r: (r["rank"], -r["best"]),
-    "training rank, then typicality": lambda r: (r["rank"], -r["mean"]),
-    "rank <= 5 alike, then typicality": lambda r: (max(r["rank"], 5), -r["mean"]),
-    "rank <= 5 alike, then typicality x notches": lambda r: (max(r["rank"], 5), -r["mean"] * r["closed"]),
+    "shipped: emoji first, rank, best IoU": lambda r: (not r["emoji"], r["rank"], -r["best"]),
+    "before: rank, then best IoU": lambda r: (r["rank"], -r["best"]),
+    "emoji first, rank <= 5 alike, best IoU": lambda r: (not r["emoji"], max(r["rank"], 5), -r["best"]),
+    "rank <= 5 alike, emoji first, best IoU": lambda r: (max(r["rank"], 5), not r["emoji"], -r["best"]),
+    "rank, then typicality": lambda r: (r["rank"], -r["mean"]),
+    "rank <= 5 alike, typicality x notches": lambda r: (max(r["rank"], 5), -r["mean"] * r["closed"]),
     "typicality alone": lambda r: (-r["mean"],),
     "formation keeps < 0.93 of outline last": lambda r: (r["kept"] < 0.93, r["rank"], -r["best"]),
-    "training rank, then formation kept": lambda r: (r["rank"], -r["kept"]),
 }
+#: The sets the "other emoji" judge holds (left out of that run's references).
+JUDGE_SETS = frozenset({"twemoji", "noto", "noto-v1"})
 
 
 def _masks(rings: list[np.ndarray]) -> np.ndarray:
     return np.stack([normalised_mask(r).reshape(-1) for r in rings]).astype(np.float64)
 
 
-def describe(judge: SilhouetteJudge, vjudge: SilhouetteJudge, word: str, rings: list[np.ndarray], own0: int) -> list[Row]:
-    """The candidates of ``word`` with their features and validation rank."""
+def _rank(judge: SilhouetteJudge, formation: np.ndarray, word: str) -> int:
+    scores = judge.word_scores(formation)
+    return int((scores > scores[judge.words.index(word)]).sum()) + 1
+
+
+def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge, word: str) -> list[Row]:
+    """The builder's candidates of ``word`` with their features (``formation``: the 30 drones)."""
+    sets = [s for s, _ in refs[word]]
+    rings = [r for _, r in refs[word]]
     all_masks = _masks(rings)
+    own0 = judge.first_index(word)
     rows = []
     for k in typical(rings, CANDIDATES):
         outline = normalise_outline(rings[k])
@@ -65,42 +84,63 @@ def describe(judge: SilhouetteJudge, vjudge: SilhouetteJudge, word: str, rings: 
         ordered = simple_formation(outline, JUDGE_DRONES)
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
-        scores = vjudge.word_scores(formation)
-        vrank = int((scores > scores[vjudge.words.index(word)]).sum()) + 1
-        rows.append({"rank": rank, "best": best, "mean": mean, "closed": closed, "kept": kept, "vrank": vrank})
+        rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "mean": mean, "closed": closed,
+                     "kept": kept, "formation": formation if ordered is None else ordered})
     return rows
+
+
+def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJudge, words: list[str], label: str) -> None:
+    """Print each rule's figures for ``words`` (builder over ``refs``, judged by ``vjudge``)."""
+    judge = SilhouetteJudge({w: [r for _, r in v] for w, v in refs.items()})
+    firsts: dict[str, list[int]] = {name: [] for name in RULES}
+    pairs: dict[str, list[int]] = {name: [] for name in RULES}
+    for w in words:
+        rows = describe(refs, judge, w)
+        vranks = [_rank(vjudge, r["formation"], w) for r in rows]
+        for name, key in RULES.items():
+            order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
+            firsts[name].append(vranks[order[0]])
+            pairs[name].append(min(vranks[i] for i in order[:2]))
+    print(f"\n{label}: {len(words)} words (neither paper nor held-out), judged among {len(vjudge.words)} words")
+    print(f"{'rule':42s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s}")
+    for name in RULES:
+        a, b = np.array(firsts[name]), np.array(pairs[name])
+        print(f"{name:42s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%")
 
 
 def main(argv: list[str] | None = None) -> int:
     from planner.training.build import cached_dataset
     from planner.training.icons import default_cache_dir
+    from planner.training.library import library_set_silhouettes
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", type=Path, default=default_cache_dir(), help="the training cache (dataset)")
+    ap.add_argument("--no-library-sets", action="store_true", help="references from the training split only")
     args = ap.parse_args(argv)
     ds = cached_dataset(args.cache)
-    train: dict[str, list[np.ndarray]] = {}
+    vocab = set(ds.vocabulary("train"))
+    extra = library_set_silhouettes(args.cache, vocab)  # noto-v1 joins the "other emoji" judge either way
+    tested = set(PAPER_WORDS) | set(HELDOUT_WORDS)
+
+    refs = references(ds, [] if args.no_library_sets else extra)
     val: dict[str, list[np.ndarray]] = {}
-    for i in ds.indices("train"):
-        train.setdefault(ds.words[i], []).append(ds.rings[i])
     for i in ds.indices("val"):
         val.setdefault(ds.words[i], []).append(ds.rings[i])
-    judge, vjudge = SilhouetteJudge(train), SilhouetteJudge(val)
-    tested = set(PAPER_WORDS) | set(HELDOUT_WORDS)
-    words = [w for w in sorted(val) if w in train and w not in tested]
-    firsts: dict[str, list[int]] = {name: [] for name in RULES}
-    pairs: dict[str, list[int]] = {name: [] for name in RULES}
-    for w in words:
-        rows = describe(judge, vjudge, w, train[w], judge.first_index(w))
-        for name, key in RULES.items():
-            ordered = sorted(rows, key=key)
-            firsts[name].append(int(ordered[0]["vrank"]))
-            pairs[name].append(int(min(r["vrank"] for r in ordered[:2])))
-    print(f"{len(words)} words (neither paper nor held-out), judged among the {len(vjudge.words)} validation words")
-    print(f"{'rule':46s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s}")
-    for name in RULES:
-        a, b = np.array(firsts[name]), np.array(pairs[name])
-        print(f"{name:46s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%")
+    compare(refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested], "val split")
+
+    # other designers' emoji: the judge's sets leave the references (noto-v1 is always read for the judge)
+    judged: dict[str, list[np.ndarray]] = {}
+    for i in ds.indices("train"):
+        if ds.sets[i] in JUDGE_SETS:
+            judged.setdefault(ds.words[i], []).append(ds.rings[i])
+    for set_name, word, ring in extra:
+        if set_name in JUDGE_SETS:
+            judged.setdefault(word, []).append(ring)
+    rest = references(ds, [] if args.no_library_sets else extra, leave_out=JUDGE_SETS)
+    # the same words with or without the library sets: those the training sets alone give two references
+    alone = references(ds, [], leave_out=JUDGE_SETS)
+    words = [w for w in sorted(judged) if w not in tested and len(alone.get(w, [])) >= 2]
+    compare(rest, SilhouetteJudge(judged), words, "other emoji (twemoji, noto, noto-v1 left out of the references)")
     return 0
 
 

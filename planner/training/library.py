@@ -105,19 +105,22 @@ def _outline_job(icon) -> np.ndarray | None:
     return None if sil is None else sil.ring
 
 
-def references(ds, extra: list[tuple[str, str, np.ndarray]]) -> dict[str, list[Reference]]:
+def references(ds, extra: list[tuple[str, str, np.ndarray]],
+               leave_out: frozenset[str] = frozenset()) -> dict[str, list[Reference]]:
     """Each training word's references: its training silhouettes, then the ``extra`` ones (only of
     training words) that are no near-duplicate (mask IoU over the dataset's ``DUPLICATE_IOU``) of
-    one before them."""
+    one before them. ``leave_out``: sets whose silhouettes are skipped (a validation's judge)."""
     from planner.training.dataset import DUPLICATE_IOU, DUPLICATE_MASK_PX, ring_mask
 
     out: dict[str, list[Reference]] = {}
     masks: dict[str, list[np.ndarray]] = {}
     for i in ds.indices("train"):
+        if ds.sets[i] in leave_out:
+            continue
         out.setdefault(ds.words[i], []).append((ds.sets[i], ds.rings[i]))
         masks.setdefault(ds.words[i], []).append(ring_mask(ds.rings[i], DUPLICATE_MASK_PX))
     for set_name, word, ring in extra:
-        if word not in out:
+        if word not in out or set_name in leave_out:
             continue
         m = ring_mask(ring, DUPLICATE_MASK_PX)
         if any(np.count_nonzero(m & r) / max(np.count_nonzero(m | r), 1) > DUPLICATE_IOU for r in masks[word]):
