@@ -58,7 +58,7 @@ class SearchConfig:
     library: int = bounded(1, ge=0, le=1)
     """1: F^0 also holds the outlines of the shape library (planner/embedded/shape-library.npz), for CLIP
     to pick from; 0: the paper's 5 predefined shapes only"""
-    trust_iou: float = bounded(0.95, ge=0.0, le=1.0)
+    trust_iou: float = bounded(0.98, ge=0.0, le=1.0)
     """trust region (with --library 1): the search refines one anchor outline (the word's own first
     library outline, or the library outline CLIP scores best for a word the library lacks), drawn as
     the outline itself; a formation whose filled shape overlaps the anchor's by less than this IoU loses
