@@ -40,11 +40,20 @@ from planner.library import normalise_outline, simple_formation  # noqa: E402
 from planner.training.dataset import PAPER_WORDS  # noqa: E402
 from planner.training.icons import EMOJI_SETS  # noqa: E402
 from planner.training.judge import SilhouetteJudge, normalised_mask  # noqa: E402
-from planner.training.library import CANDIDATES, JUDGE_DRONES, recognisability, references, typical  # noqa: E402
+from planner.training.library import (  # noqa: E402
+    CANDIDATES,
+    EMOJI_RANK,
+    JUDGE_DRONES,
+    recognisability,
+    references,
+    typical,
+)
 
 Row = dict[str, float]
 RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
-    "shipped: emoji first, rank, best IoU": lambda r: (not r["emoji"], r["rank"], -r["best"]),
+    "shipped: emoji if rank <= 20 first, rank, IoU": lambda r: (not (r["emoji"] and r["rank"] <= EMOJI_RANK),
+                                                                 r["rank"], -r["best"]),
+    "emoji first, rank, best IoU": lambda r: (not r["emoji"], r["rank"], -r["best"]),
     "before: rank, then best IoU": lambda r: (r["rank"], -r["best"]),
     "emoji first, rank <= 5 alike, best IoU": lambda r: (not r["emoji"], max(r["rank"], 5), -r["best"]),
     "rank <= 5 alike, emoji first, best IoU": lambda r: (max(r["rank"], 5), not r["emoji"], -r["best"]),
@@ -102,10 +111,10 @@ def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJud
             firsts[name].append(vranks[order[0]])
             pairs[name].append(min(vranks[i] for i in order[:2]))
     print(f"\n{label}: {len(words)} words (neither paper nor held-out), judged among {len(vjudge.words)} words")
-    print(f"{'rule':42s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s}")
+    print(f"{'rule':46s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s}")
     for name in RULES:
         a, b = np.array(firsts[name]), np.array(pairs[name])
-        print(f"{name:42s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%")
+        print(f"{name:46s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%")
 
 
 def main(argv: list[str] | None = None) -> int:

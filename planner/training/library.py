@@ -10,9 +10,10 @@ dropped). Per training word, up to :data:`CANDIDATES` typical, mutually distinct
 :data:`DISTINCT_IOU`) are resampled to :data:`JUDGE_DRONES` drones, the way a formation flies them,
 and ranked by how recognisable they are *among the references of every word*: a silhouette judge
 (:class:`planner.training.judge.SilhouetteJudge`) over all of them, leaving the candidate's own
-icon out, ranks the candidate's word among all training words. Emoji designs come first (a picture
-of the object drawn to be read at a glance, where a UI glyph is a symbol for a function: a key
-glyph is "log in"), then the lowest rank, then the highest IoU with the word. The :data:`PER_WORD`
+icon out, ranks the candidate's word among all training words. Emoji designs whose word ranks
+within :data:`EMOJI_RANK` come first (a picture of the object drawn to be read at a glance, where a
+UI glyph is often a symbol for a function: a key glyph is "log in"; an emoji the judge ranks far
+down is a scene, like noto's heart-on-fire), then the lowest rank, then the highest IoU with the word. The :data:`PER_WORD`
 best are kept, most recognisable first: the search's anchor for a word is its first outline. Only
 the ``train`` split and the library sets are used: the validation icons and the reserved
 evaluation sets stay unseen. Two to three minutes, from the cached dataset (built if missing).
@@ -42,6 +43,8 @@ DISTINCT_IOU = 0.8
 #: Typical silhouettes per word considered, and the drones of the formation they are judged as.
 CANDIDATES = 4
 JUDGE_DRONES = 30
+#: An emoji design comes first when its word ranks at most this high for it among all words (of 715).
+EMOJI_RANK = 20
 
 
 def typical(rings: list[np.ndarray], per_word: int = PER_WORD) -> list[int]:
@@ -139,10 +142,10 @@ def build_library(refs: dict[str, list[Reference]], per_word: int = PER_WORD) ->
     for w in sorted(refs):
         rings = [ring for _, ring in refs[w]]
         cands = typical(rings, max(per_word, CANDIDATES))
-        keys = {k: (refs[w][k][0] not in icon_sets.EMOJI_SETS,
-                    *recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
-                                     first[w] + k)) for k in cands}
-        for k in sorted(cands, key=lambda k: (keys[k][0], keys[k][1], -keys[k][2]))[:per_word]:
+        keys = {k: recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
+                                   first[w] + k) for k in cands}
+        emoji = {k: refs[w][k][0] in icon_sets.EMOJI_SETS and keys[k][0] <= EMOJI_RANK for k in cands}
+        for k in sorted(cands, key=lambda k: (not emoji[k], keys[k][0], -keys[k][1]))[:per_word]:
             outlines.append(normalise_outline(rings[k]))
             words.append(w)
     return np.stack(outlines), words

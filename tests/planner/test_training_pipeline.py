@@ -245,8 +245,10 @@ def test_library_keeps_typical_distinct_outlines() -> None:
     assert typical([square], per_word=2) == [0]
 
 
-def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache: Path) -> None:
+def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     from planner.library import normalise_outline
+    from planner.training import library
     from planner.training.library import build_library, library_set_silhouettes, references
 
     ds = build_dataset(fake_cache, DatasetConfig(sets=("mdi", "fa6-solid", "ph", "twemoji"), eval_sets=(),
@@ -263,6 +265,11 @@ def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache:
     # the four-pointed star is the least typical of the stars, but the only emoji design among them
     first = outlines[words.index("star")]
     assert [s for s, ring in refs["star"] if np.allclose(normalise_outline(ring), first)] == ["fxemoji"]
+    # an emoji its word ranks below EMOJI_RANK for is not put first
+    monkeypatch.setattr(library, "EMOJI_RANK", 0)
+    outlines, words = build_library(refs, per_word=2)
+    first = outlines[words.index("star")]
+    assert "fxemoji" not in [s for s, ring in refs["star"] if np.allclose(normalise_outline(ring), first)]
 
 
 def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
