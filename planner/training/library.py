@@ -1,4 +1,4 @@
-"""Pick the shape library (:mod:`planner.library`) from the training split and write it.
+"""Pick the shape library (:mod:`planner.library`) from the training split and the library sets, and write it.
 
     .venv/bin/python -m planner.training.library     # writes planner/embedded/shape-library.npz
 
@@ -13,10 +13,11 @@ and ranked by how recognisable they are *among the references of every word*: a 
 icon out, ranks the candidate's word among all training words. Emoji designs whose word ranks
 within :data:`EMOJI_RANK` come first (a picture of the object drawn to be read at a glance, where a
 UI glyph is often a symbol for a function: a key glyph is "log in"; an emoji the judge ranks far
-down is a scene, like noto's heart-on-fire), then the lowest rank, then the highest IoU with the word. The :data:`PER_WORD`
-best are kept, most recognisable first: the search's anchor for a word is its first outline. Only
-the ``train`` split and the library sets are used: the validation icons and the reserved
-evaluation sets stay unseen. Two to three minutes, from the cached dataset (built if missing).
+down is a scene, like noto's heart-on-fire), then the lowest rank, then the highest IoU with the
+word. The :data:`PER_WORD` best are kept, most recognisable first: the search's anchor for a word is
+its first outline. Only the ``train`` split and the library sets are used: the validation icons and
+the reserved evaluation sets stay unseen. About three minutes, from the cached dataset (built if
+missing); docs/scorer.md ("Session 7") says how the order was chosen.
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def references(ds, extra: list[tuple[str, str, np.ndarray]],
         if word not in out or set_name in leave_out:
             continue
         m = ring_mask(ring, DUPLICATE_MASK_PX)
-        if any(np.count_nonzero(m & r) / max(np.count_nonzero(m | r), 1) > DUPLICATE_IOU for r in masks[word]):
+        if any(np.count_nonzero(m & r) / max(int(np.count_nonzero(m | r)), 1) > DUPLICATE_IOU for r in masks[word]):
             continue
         out[word].append((set_name, ring))
         masks[word].append(m)
