@@ -10,13 +10,16 @@ import numpy as np
 
 from shows.model import Show
 
+#: a plan has left the ground once it is this high, m (``Timeline.liftoff_s``)
+LIFTOFF_LEVEL_M = 0.2
+
 
 @dataclass(frozen=True, eq=False)
 class Timeline:
     """Per-drone event times in show seconds (N,) each; NaN where a drone never does it."""
 
     liftoff_s: np.ndarray
-    """First time the plan leaves the ground (z > 0.2 m): the takeoff command goes out then."""
+    """First time the plan leaves the ground (z > ``LIFTOFF_LEVEL_M``): the takeoff command goes out then."""
     handover_s: np.ndarray
     """First time the plan reaches the takeoff altitude: setpoint streaming may begin."""
     land_s: np.ndarray
@@ -51,7 +54,7 @@ def timeline(show: Show, takeoff_alt_m: float, landing_alt_m: float, step_s: flo
         return float(t[k - 1] + f * (t[k] - t[k - 1]))
 
     for i in range(n):
-        lift[i] = cross(z[i], 0.2, True, True)
+        lift[i] = cross(z[i], LIFTOFF_LEVEL_M, True, True)
         hand[i] = cross(z[i], takeoff_alt_m, True, True)
         land[i] = cross(z[i], landing_alt_m, False, False)
     slots = np.array([d.trajectory.pos_m[-1] for d in show.drones])

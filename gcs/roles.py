@@ -20,10 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.flightdata import FLYING, FlightConfig, Role
 from gcs.links import COPTER_MODES, CommandResult, LandedState, VehicleState
-from gcs.plan import Timeline
-
-#: the height at which gcs.plan.timeline says a plan leaves the ground, m
-LIFTOFF_LEVEL_M = 0.2
+from gcs.plan import LIFTOFF_LEVEL_M, Timeline
 
 #: modes a vehicle switches to on its own failsafes (or a pilot's switch): no more setpoints
 VEHICLE_FAILSAFE_MODES = (COPTER_MODES["LAND"], COPTER_MODES["RTL"], COPTER_MODES["LOITER"])
@@ -224,8 +221,8 @@ class Roles:
         self.cmd.set_mode(self.sysid(i), "LAND", done=self._report_failure)
 
     def plan_climb_m_s(self, i: int) -> float:
-        """Drone ``i``'s plan's mean climb speed from its liftoff (0.2 m) to the takeoff altitude (NaN if
-        its plan never gets there)."""
+        """Drone ``i``'s plan's mean climb speed from its liftoff (``LIFTOFF_LEVEL_M``) to the takeoff
+        altitude (NaN if its plan never gets there)."""
         dt = float(self.tl.handover_s[i] - self.tl.liftoff_s[i])
         return (self.cfg.takeoff_alt_m - LIFTOFF_LEVEL_M) / dt if dt > 0 else math.nan
 
