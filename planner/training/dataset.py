@@ -105,12 +105,27 @@ def _render_job(job: tuple[icon_sets.Icon, bool]):
     return silhouette(icon, with_colour)
 
 
+def render_silhouettes(jobs: list[tuple[icon_sets.Icon, bool]], workers: int) -> list:
+    """:func:`planner.training.raster.silhouette` of each ``(icon, with_colour)``, in order (``None``
+    where it is not clean), on ``workers`` processes when there are enough icons to be worth it."""
+    if workers > 1 and len(jobs) > 200:
+        with ProcessPoolExecutor(workers) as pool:
+            return list(pool.map(_render_job, jobs, chunksize=64))
+    return [_render_job(j) for j in jobs]
+
+
 def ring_mask(ring: np.ndarray, size_px: int = 32) -> np.ndarray:
     """A normalised ring filled into a (size_px, size_px) bool mask (for duplicate detection)."""
     img = Image.new("L", (size_px, size_px), 0)
     pts = np.column_stack([ring[:, 0] * size_px, (1.0 - ring[:, 1]) * size_px])
     ImageDraw.Draw(img).polygon([tuple(p) for p in pts.tolist()], fill=1)
     return np.asarray(img, dtype=bool)
+
+
+def is_badge(word: str, ring: np.ndarray) -> bool:
+    """A disc or tile outline named by a word that is not round (:data:`ROUND_WORDS`): a badge, the
+    frame of the object and not the object (:func:`is_disc`)."""
+    return word not in ROUND_WORDS and is_disc(ring)
 
 
 def is_disc(ring: np.ndarray) -> bool:
@@ -182,12 +197,7 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
             if cfg.limit_per_set and kept >= cfg.limit_per_set:
                 break
     stats["named_icons"] = len(candidates)
-    jobs = [(icon, icon.set in icon_sets.COLOUR_SETS) for icon, _ in candidates]
-    if cfg.workers > 1 and len(jobs) > 200:
-        with ProcessPoolExecutor(cfg.workers) as pool:
-            sils = list(pool.map(_render_job, jobs, chunksize=64))
-    else:
-        sils = [_render_job(j) for j in jobs]
+    sils = render_silhouettes([(icon, icon.set in icon_sets.COLOUR_SETS) for icon, _ in candidates], cfg.workers)
     rows = [(icon, word, sil) for (icon, word), sil in zip(candidates, sils, strict=True) if sil is not None]
     stats["clean_silhouettes"] = len(rows)
 
@@ -195,7 +205,7 @@ def build_dataset(cache_dir: Path, cfg: DatasetConfig = DatasetConfig()) -> Silh
     vocab = {w for icon, w, _ in rows if icon.set in train_sets}
     rows = [(icon, singular(w, vocab), sil) for icon, w, sil in rows]
     before = len(rows)
-    rows = [r for r in rows if r[1] in ROUND_WORDS or not is_disc(r[2].ring)]
+    rows = [r for r in rows if not is_badge(r[1], r[2].ring)]
     stats["discs_removed"] = before - len(rows)
     counts = Counter(w for icon, w, _ in rows if icon.set in train_sets)
 

@@ -80,9 +80,7 @@ def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, 
                             workers: int = 2) -> list[tuple[str, str, np.ndarray]]:
     """``(set, word, ring)`` of every clean silhouette of ``sets`` whose name is a word of ``vocabulary``
     (plurals folded onto it), named, rendered and cleaned as the dataset's (:mod:`planner.training.dataset`)."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    from planner.training.dataset import ROUND_WORDS, is_disc
+    from planner.training.dataset import is_badge, render_silhouettes
     from planner.training.names import head_word, singular
 
     folder = icon_sets.install_sets(cache)
@@ -92,21 +90,9 @@ def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, 
             word = head_word(set_name, icon.name)
             if word is not None and (word := singular(word, vocabulary)) in vocabulary:
                 named.append((icon, word))
-    icons = [icon for icon, _ in named]
-    if workers > 1 and len(icons) > 200:
-        with ProcessPoolExecutor(workers) as pool:
-            sils = list(pool.map(_outline_job, icons, chunksize=64))
-    else:
-        sils = [_outline_job(icon) for icon in icons]
-    return [(icon.set, word, ring) for (icon, word), ring in zip(named, sils, strict=True)
-            if ring is not None and (word in ROUND_WORDS or not is_disc(ring))]
-
-
-def _outline_job(icon) -> np.ndarray | None:
-    from planner.training.raster import silhouette
-
-    sil = silhouette(icon, False)
-    return None if sil is None else sil.ring
+    sils = render_silhouettes([(icon, False) for icon, _ in named], workers)
+    return [(icon.set, word, sil.ring) for (icon, word), sil in zip(named, sils, strict=True)
+            if sil is not None and not is_badge(word, sil.ring)]
 
 
 def references(ds, extra: list[tuple[str, str, np.ndarray]],
