@@ -6,8 +6,9 @@ compared on words the tests never use, judged by silhouettes the builder never s
 For every training word that is neither a paper word nor a held-out word (bench/wordsets.py), the
 builder's candidates (planner.training.library.typical over the word's references: training
 silhouettes plus, unless ``--no-library-sets``, the library-only emoji sets) are described by
-whether they are an emoji design, their leave-one-out rank and IoU among all references (what the
-shipped builder sorts by), their typicality (mean IoU with the word's references), a notch measure
+whether they are an emoji design, their rank and IoU among all references with the word's drawings
+by the candidate's own family of designers left out (what the shipped builder sorts by; ``icon
+left out``: the candidate's icon only, session 7's builder), their typicality (mean IoU with the word's references), a notch measure
 (area over the area of its morphological closing) and how well the 30-drone ordered formation keeps
 the outline. Each rule puts one candidate first, and two judges rank that formation's word:
 
@@ -44,6 +45,7 @@ from planner.training.library import (  # noqa: E402
     CANDIDATES,
     EMOJI_RANK,
     JUDGE_DRONES,
+    own_drawings,
     recognisability,
     references,
     typical,
@@ -53,8 +55,11 @@ Row = dict[str, float]
 RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
     "shipped: emoji if rank <= 20 first, rank, IoU": lambda r: (not (r["emoji"] and r["rank"] <= EMOJI_RANK),
                                                                  r["rank"], -r["best"]),
+    "the same, icon left out (session 7)": lambda r: (not (r["emoji"] and r["rank1"] <= EMOJI_RANK),
+                                                       r["rank1"], -r["best1"]),
+    "rank, then best IoU": lambda r: (r["rank"], -r["best"]),
+    "icon left out: rank, best IoU (session 6)": lambda r: (r["rank1"], -r["best1"]),
     "emoji first, rank, best IoU": lambda r: (not r["emoji"], r["rank"], -r["best"]),
-    "before: rank, then best IoU": lambda r: (r["rank"], -r["best"]),
     "emoji first, rank <= 5 alike, best IoU": lambda r: (not r["emoji"], max(r["rank"], 5), -r["best"]),
     "rank <= 5 alike, emoji first, best IoU": lambda r: (max(r["rank"], 5), not r["emoji"], -r["best"]),
     "rank, then typicality": lambda r: (r["rank"], -r["mean"]),
@@ -85,7 +90,8 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
     for k in typical(rings, CANDIDATES):
         outline = normalise_outline(rings[k])
         formation = resample_closed(outline, JUDGE_DRONES, start=0)
-        rank, best = recognisability(judge, formation, word, own0 + k)
+        rank, best = recognisability(judge, formation, word, own_drawings(judge, refs, word, k))
+        rank1, best1 = recognisability(judge, formation, word, own0 + k)
         m = normalised_mask(outline)
         inter = all_masks @ m.reshape(-1)
         mean = float(np.mean(inter / np.maximum(all_masks.sum(axis=1) + m.sum() - inter, 1.0)))
@@ -93,7 +99,8 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         ordered = simple_formation(outline, JUDGE_DRONES)
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
-        rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "mean": mean, "closed": closed,
+        rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
+                     "mean": mean, "closed": closed,
                      "kept": kept, "formation": formation if ordered is None else ordered})
     return rows
 

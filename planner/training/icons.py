@@ -42,6 +42,14 @@ COLOUR_SETS: frozenset[str] = frozenset({"twemoji", "noto", "fluent-emoji-flat",
 EMOJI_SETS: frozenset[str] = frozenset(
     {"twemoji", "noto", "emojione-monotone", "fluent-emoji-flat", "fluent-emoji-high-contrast", "openmoji", *LIBRARY_SETS}
 )
+#: Sets drawn by the designers of another set (a vendor's colour and monochrome sets, its first and
+#: current designs), by the set they belong with; every other set is a family of its own.
+DESIGN_FAMILIES: dict[str, str] = {"emojione-monotone": "emojione", "noto-v1": "noto"}
+
+
+def design_family(set_name: str) -> str:
+    """The family of designers who drew ``set_name`` (see :data:`DESIGN_FAMILIES`)."""
+    return DESIGN_FAMILIES.get(set_name, set_name)
 
 
 def default_cache_dir() -> Path:

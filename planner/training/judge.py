@@ -14,7 +14,7 @@ montage, so the embedded scorer can be improved against a number instead of a fe
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,16 +76,16 @@ class SilhouetteJudge:
         """Index of ``word``'s first silhouette among the judge's (they follow in the order given)."""
         return int(np.flatnonzero(self._owner == self.words.index(word))[0])
 
-    def word_scores(self, ring: np.ndarray, exclude: int | None = None) -> np.ndarray:
+    def word_scores(self, ring: np.ndarray, exclude: int | Sequence[int] | None = None) -> np.ndarray:
         """Best IoU per candidate word (aligned with :attr:`words`), mirror images included;
-        ``exclude`` leaves one reference silhouette out (by index, see :meth:`first_index`)."""
+        ``exclude`` leaves reference silhouettes out (by index, see :meth:`first_index`)."""
         best = np.zeros(len(self.words))
         for mirror in (False, True):
             m = normalised_mask(ring, self.size_px, mirror).reshape(-1)
             inter = self._masks @ m.astype(np.float64)
             iou = inter / np.maximum(self._area + m.sum() - inter, 1.0)
             if exclude is not None:
-                iou[exclude] = 0.0
+                iou[np.asarray(exclude, dtype=np.intp)] = 0.0
             np.maximum.at(best, self._owner, iou)
         return best
 

@@ -9,8 +9,11 @@ dropped). Per training word, up to :data:`CANDIDATES` typical, mutually distinct
 (highest mean mask IoU with the word's other references, IoU with each other under
 :data:`DISTINCT_IOU`) are resampled to :data:`JUDGE_DRONES` drones, the way a formation flies them,
 and ranked by how recognisable they are *among the references of every word*: a silhouette judge
-(:class:`planner.training.judge.SilhouetteJudge`) over all of them, leaving the candidate's own
-icon out, ranks the candidate's word among all training words. Emoji designs whose word ranks
+(:class:`planner.training.judge.SilhouetteJudge`) over all of them ranks the candidate's word among
+all training words, leaving out the word's drawings by the candidate's own designers (its icon and
+its twins in the same family of sets, :func:`planner.training.icons.design_family`: emojione's
+colour and monochrome apples are one drawing), so that a drawing ranks by how well *other*
+designers' drawings of its word agree with it. Emoji designs whose word ranks
 within :data:`EMOJI_RANK` come first (a picture of the object drawn to be read at a glance, where a
 UI glyph is often a symbol for a function: a key glyph is "log in"; an emoji the judge ranks far
 down is a scene, like noto's heart-on-fire), then the lowest rank, then the highest IoU with the
@@ -65,15 +68,23 @@ def typical(rings: list[np.ndarray], per_word: int = PER_WORD) -> list[int]:
     return chosen
 
 
-def recognisability(judge: SilhouetteJudge, ring: np.ndarray, word: str, own: int) -> tuple[int, float]:
+def recognisability(judge: SilhouetteJudge, ring: np.ndarray, word: str, own: int | list[int]) -> tuple[int, float]:
     """(rank of ``word``, IoU with it) for ``ring`` among the judge's words, leaving out the judge's
-    silhouette number ``own`` (the candidate's own icon, which would match it exactly)."""
+    silhouette(s) ``own`` (the candidate's own drawings, which would match it exactly or nearly)."""
     scores = judge.word_scores(ring, exclude=own)
     iou = float(scores[judge.words.index(word)])
     return int((scores > iou).sum()) + 1, iou
 
 
 Reference = tuple[str, np.ndarray]  # (icon set, normalised ring)
+
+
+def own_drawings(judge: SilhouetteJudge, refs: dict[str, list[Reference]], word: str, k: int) -> list[int]:
+    """The judge's indices of ``word``'s references drawn by the family of designers of its ``k``-th
+    (the judge built over ``refs`` in order), that one included."""
+    family = icon_sets.design_family(refs[word][k][0])
+    first = judge.first_index(word)
+    return [first + j for j, (s, _) in enumerate(refs[word]) if icon_sets.design_family(s) == family]
 
 
 def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, ...] = icon_sets.LIBRARY_SETS,
@@ -124,13 +135,12 @@ def build_library(refs: dict[str, list[Reference]], per_word: int = PER_WORD) ->
     """Outlines (K, P, 2) and their words from each word's references (:func:`references`), most
     recognisable first (see the module docstring)."""
     judge = SilhouetteJudge({w: [ring for _, ring in v] for w, v in refs.items()})
-    first = {w: judge.first_index(w) for w in judge.words}
     outlines, words = [], []
     for w in sorted(refs):
         rings = [ring for _, ring in refs[w]]
         cands = typical(rings, max(per_word, CANDIDATES))
         keys = {k: recognisability(judge, resample_closed(normalise_outline(rings[k]), JUDGE_DRONES, start=0), w,
-                                   first[w] + k) for k in cands}
+                                   own_drawings(judge, refs, w, k)) for k in cands}
         emoji = {k: refs[w][k][0] in icon_sets.EMOJI_SETS and keys[k][0] <= EMOJI_RANK for k in cands}
         for k in sorted(cands, key=lambda k: (not emoji[k], keys[k][0], -keys[k][1]))[:per_word]:
             outlines.append(normalise_outline(rings[k]))

@@ -272,6 +272,38 @@ def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache:
     assert "fxemoji" not in [s for s, ring in refs["star"] if np.allclose(normalise_outline(ring), first)]
 
 
+def test_library_ranks_a_drawing_by_other_designers_not_by_its_twin(monkeypatch: pytest.MonkeyPatch) -> None:
+    """emojione's colour ball and its monochrome twin are one drawing: the twin may not vouch for it."""
+    from planner.contour import resample_closed
+    from planner.training import library
+    from planner.training.library import build_library
+
+    t = np.linspace(0.0, 2.0 * np.pi, 128, endpoint=False)
+
+    def oval(ry: float) -> np.ndarray:
+        return np.stack([np.cos(t), ry * np.sin(t)], axis=1)
+
+    def box(w: float) -> np.ndarray:
+        return resample_closed(np.array([[-w, -1.0], [w, -1.0], [w, 1.0], [-w, 1.0]]), 128, start=0)
+
+    refs = {
+        # a square ball with its near-identical twin, and two other designers' round balls
+        "ball": [("emojione", box(1.0)), ("emojione-monotone", box(0.98)), ("twemoji", oval(1.0)), ("mdi", oval(0.9))],
+        "crate": [("mdi", box(1.0)), ("ph", box(0.9))],
+        "egg": [("mdi", oval(0.7)), ("ph", oval(0.65))],
+    }
+
+    def first_ball() -> str:
+        outlines, words = build_library(refs, per_word=2)
+        first = outlines[words.index("ball")]
+        return next(s for s, ring in refs["ball"] if np.allclose(library.normalise_outline(ring), first))
+
+    assert first_ball() == "twemoji"  # the round ball the other designer agrees with
+    # were the twin another designer, it would vouch for the square ball, which would come first
+    monkeypatch.setattr(icon_sets, "DESIGN_FAMILIES", {})
+    assert first_ball() == "emojione"
+
+
 def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     from planner.training.build import main
 
