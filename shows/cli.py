@@ -186,7 +186,7 @@ def _review_live(show, config, viewer_cfg, web: bool) -> int:
     import time
 
     from .review import ShowRecorder
-    from .viewer import ViewerError, no_display_reason, serve_web, start_viewer
+    from .viewer import ViewerError, no_display_reason, serve_web, start_viewer, stop_serving
 
     try:
         if web:
@@ -208,9 +208,10 @@ def _review_live(show, config, viewer_cfg, web: bool) -> int:
         return _fail("clipswarm review", exc, 1)
     except Exception as exc:  # noqa: BLE001 - strict recorder: flush timeout, lost viewer
         return _fail("clipswarm review", f"the recording did not reach the viewer: {str(exc)[:200]}", 1)
-    print(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)", flush=True)
-    try:
+    try:  # Ctrl-C is caught from the moment the line that invites it is printed
+        print(f"serving the Rerun web viewer at {url} (Ctrl-C to stop)", flush=True)
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
+        stop_serving()
         return 0
