@@ -186,7 +186,7 @@ def _review_live(show, config, viewer_cfg, web: bool) -> int:
     import time
 
     from .review import ShowRecorder
-    from .viewer import ViewerError, no_display_reason, serve_web, start_viewer, stop_serving
+    from .viewer import ViewerError, no_display_reason, serve_web, start_viewer
 
     try:
         if web:
@@ -213,5 +213,4 @@ def _review_live(show, config, viewer_cfg, web: bool) -> int:
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
-        stop_serving()
         return 0

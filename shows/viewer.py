@@ -121,27 +121,6 @@ def start_viewer(cfg: ViewerConfig) -> Viewer:
     return viewer
 
 
-#: How long Ctrl-C waits for the SDK to take the served viewer down before the process leaves anyway.
-STOP_TIMEOUT_S = 2.0
-
-
-def stop_serving(timeout_s: float = STOP_TIMEOUT_S) -> None:
-    """Take down what :func:`serve_web` serves, waiting at most ``timeout_s``.
-
-    The served recording lives only in memory, so nothing is lost by not flushing it. The SDK's own
-    shutdown (its flush, normally run at interpreter exit) runs here on a daemon thread with a
-    deadline, and is taken off the exit handlers, so Ctrl-C always ends the process promptly.
-    """
-    import threading
-
-    import rerun as rr
-
-    rr.unregister_shutdown()
-    done = threading.Thread(target=rr.rerun_shutdown, name="rerun-shutdown", daemon=True)
-    done.start()
-    done.join(timeout_s)
-
-
 def serve_web(stream, cfg: ViewerConfig, open_browser: bool) -> str:
     """Serve ``stream`` over gRPC on cfg.port and a browser viewer on cfg.web_port; the viewer's URL."""
     import rerun as rr

@@ -124,8 +124,11 @@ def test_web_serves_a_browser_viewer_until_ctrl_c(tmp_path: Path) -> None:
     show = tmp_path / "show.json"
     write_show(golden_show(), show)
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}  # no browser is opened without a display
+    # the child's Ctrl-C as a user's terminal has it, even where the tests were started with SIGINT
+    # ignored (a background job of a non-interactive shell), which the child would inherit
     p = subprocess.Popen([sys.executable, "-m", "clipswarm", "review", str(show), "--web", "--port", "19898",
-                          "--web-port", "19899"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                          "--web-port", "19899"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = p.stdout.readline()
         assert "serving the Rerun web viewer at http://127.0.0.1:19899/" in line, line + p.stderr.read()
