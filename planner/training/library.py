@@ -20,7 +20,7 @@ down is a scene, like noto's heart-on-fire), then the lowest rank, then the high
 word. The :data:`PER_WORD` best are kept, most recognisable first: the search's anchor for a word is
 its first outline. Only the ``train`` split and the library sets are used: the validation icons and
 the reserved evaluation sets stay unseen. About three minutes, from the cached dataset (built if
-missing); docs/scorer.md ("Session 7") says how the order was chosen.
+missing); docs/scorer.md ("Session 7" and "Session 8") says how the order was chosen.
 """
 
 from __future__ import annotations
