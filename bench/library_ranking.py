@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     for i in ds.indices("train"):
         if ds.sets[i] in JUDGE_SETS:
             judged.setdefault(ds.words[i], []).append(ds.rings[i])
-    for set_name, word, ring in extra:
+    for set_name, word, ring, _ in extra:
         if set_name in JUDGE_SETS:
             judged.setdefault(word, []).append(ring)
     rest = references(ds, [] if args.no_library_sets else extra, leave_out=JUDGE_SETS)

@@ -40,6 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=default_cache_dir(), help="the training cache (dataset)")
     ap.add_argument("--montage", type=Path, nargs="*", default=[], help="montage PNGs of the runs, in order")
     ap.add_argument("--json", type=Path, default=None, help="write the verdicts as JSON")
+    ap.add_argument("--objects-alone", action="store_true",
+                    help="judge by the reserved drawings of each object alone (planner.training.names.depicts_alone: "
+                         "no speech balloon for balloon, no wilted flower for flower), where a word has any")
     args = ap.parse_args(argv)
     runs = [json.loads(p.read_text()) for p in args.assess_json]
     words = [r["word"] for r in runs[0]["words"]]
@@ -47,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     from paper_assess import PAPER_WORDS
     from wordsets import candidates
 
-    judge = SilhouetteJudge.from_dataset(ds, "eval", candidates(PAPER_WORDS))
+    judge = SilhouetteJudge.from_dataset(ds, "eval", candidates(PAPER_WORDS), alone=args.objects_alone)
     judged = [w for w in words if w in judge.words]
     if args.montage:
         from paper_assess import montage_png

@@ -61,16 +61,21 @@ class SilhouetteJudge:
         return len(self._owner)
 
     @classmethod
-    def from_dataset(cls, ds, split: str = "eval", words: Iterable[str] | None = None) -> SilhouetteJudge:
+    def from_dataset(cls, ds, split: str = "eval", words: Iterable[str] | None = None,
+                     alone: bool = False) -> SilhouetteJudge:
         """The silhouettes of one split of a :class:`planner.training.dataset.SilhouetteDataset`,
-        restricted to ``words`` (those without a silhouette there are left out)."""
+        restricted to ``words`` (those without a silhouette there are left out). ``alone``: only
+        drawings of the object alone (:func:`planner.training.names.depicts_alone`), where a word
+        has any."""
+        from planner.training.names import depicts_alone
+
         keep = set(words) if words is not None else None
-        by_word: dict[str, list[np.ndarray]] = {}
+        by_word: dict[str, list[tuple[np.ndarray, bool]]] = {}
         for i in ds.indices(split):
             w = ds.words[i]
             if keep is None or w in keep:
-                by_word.setdefault(w, []).append(ds.rings[i])
-        return cls(by_word)
+                by_word.setdefault(w, []).append((ds.rings[i], depicts_alone(ds.names[i])))
+        return cls({w: [r for r, ok in v if ok or not alone or not any(o for _, o in v)] for w, v in by_word.items()})
 
     def first_index(self, word: str) -> int:
         """Index of ``word``'s first silhouette among the judge's (they follow in the order given)."""

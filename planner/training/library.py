@@ -77,6 +77,7 @@ def recognisability(judge: SilhouetteJudge, ring: np.ndarray, word: str, own: in
 
 
 Reference = tuple[str, np.ndarray]  # (icon set, normalised ring)
+Extra = tuple[str, str, np.ndarray, str]  # (icon set, word, ring, icon name)
 
 
 def own_drawings(judge: SilhouetteJudge, refs: dict[str, list[Reference]], word: str, k: int) -> list[int]:
@@ -88,9 +89,10 @@ def own_drawings(judge: SilhouetteJudge, refs: dict[str, list[Reference]], word:
 
 
 def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, ...] = icon_sets.LIBRARY_SETS,
-                            workers: int = 2) -> list[tuple[str, str, np.ndarray]]:
-    """``(set, word, ring)`` of every clean silhouette of ``sets`` whose name is a word of ``vocabulary``
-    (plurals folded onto it), named, rendered and cleaned as the dataset's (:mod:`planner.training.dataset`)."""
+                            workers: int = 2) -> list[Extra]:
+    """``(set, word, ring, icon name)`` of every clean silhouette of ``sets`` whose name is a word of
+    ``vocabulary`` (plurals folded onto it), named, rendered and cleaned as the dataset's
+    (:mod:`planner.training.dataset`)."""
     from planner.training.dataset import is_badge, render_silhouettes
     from planner.training.names import head_word, singular
 
@@ -102,32 +104,39 @@ def library_set_silhouettes(cache: Path, vocabulary: set[str], sets: tuple[str, 
             if word is not None and (word := singular(word, vocabulary)) in vocabulary:
                 named.append((icon, word))
     sils = render_silhouettes([(icon, False) for icon, _ in named], workers)
-    return [(icon.set, word, sil.ring) for (icon, word), sil in zip(named, sils, strict=True)
+    return [(icon.set, word, sil.ring, icon.name) for (icon, word), sil in zip(named, sils, strict=True)
             if sil is not None and not is_badge(word, sil.ring)]
 
 
-def references(ds, extra: list[tuple[str, str, np.ndarray]],
-               leave_out: frozenset[str] = frozenset()) -> dict[str, list[Reference]]:
+def references(ds, extra: list[Extra], leave_out: frozenset[str] = frozenset()) -> dict[str, list[Reference]]:
     """Each training word's references: its training silhouettes, then the ``extra`` ones (only of
     training words) that are no near-duplicate (mask IoU over the dataset's ``DUPLICATE_IOU``) of
-    one before them. ``leave_out``: sets whose silhouettes are skipped (a validation's judge)."""
+    one before them. Only drawings of the word's object alone count
+    (:func:`planner.training.names.depicts_alone`: no speech balloon for "balloon", no house with
+    its garden), unless a word has no other. ``leave_out``: sets whose silhouettes are skipped (a
+    validation's judge)."""
     from planner.training.dataset import DUPLICATE_IOU, DUPLICATE_MASK_PX, ring_mask
+    from planner.training.names import depicts_alone
+
+    train = [(ds.sets[i], ds.words[i], ds.rings[i], ds.names[i]) for i in ds.indices("train") if ds.sets[i] not in leave_out]
+    vocabulary = {w for _, w, _, _ in train}
+    extra = [e for e in extra if e[1] in vocabulary and e[0] not in leave_out]
+    alone = {w for _, w, _, name in (*train, *extra) if depicts_alone(name)}
+
+    def kept(drawings: list[Extra]) -> list[Extra]:
+        return [d for d in drawings if d[1] not in alone or depicts_alone(d[3])]
 
     out: dict[str, list[Reference]] = {}
     masks: dict[str, list[np.ndarray]] = {}
-    for i in ds.indices("train"):
-        if ds.sets[i] in leave_out:
-            continue
-        out.setdefault(ds.words[i], []).append((ds.sets[i], ds.rings[i]))
-        masks.setdefault(ds.words[i], []).append(ring_mask(ds.rings[i], DUPLICATE_MASK_PX))
-    for set_name, word, ring in extra:
-        if word not in out or set_name in leave_out:
-            continue
+    for set_name, word, ring, _ in kept(train):
+        out.setdefault(word, []).append((set_name, ring))
+        masks.setdefault(word, []).append(ring_mask(ring, DUPLICATE_MASK_PX))
+    for set_name, word, ring, _ in kept(extra):
         m = ring_mask(ring, DUPLICATE_MASK_PX)
-        if any(np.count_nonzero(m & r) / max(int(np.count_nonzero(m | r)), 1) > DUPLICATE_IOU for r in masks[word]):
+        if any(np.count_nonzero(m & r) / max(int(np.count_nonzero(m | r)), 1) > DUPLICATE_IOU for r in masks.get(word, [])):
             continue
-        out[word].append((set_name, ring))
-        masks[word].append(m)
+        out.setdefault(word, []).append((set_name, ring))
+        masks.setdefault(word, []).append(m)
     return out
 
 

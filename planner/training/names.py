@@ -199,3 +199,34 @@ def singular(word: str, vocabulary: set[str]) -> str:
 def caption_words(word: str) -> tuple[str, ...]:
     """The words a caption of class ``word`` may use: the word itself first, then its alternatives."""
     return (word, *ALT_WORDS.get(word, ()))
+
+
+#: Prepositions after which a name goes on to a second object or a setting (``house-with-garden``,
+#: ``sun-behind-cloud``, ``fork-and-knife``); ``of`` names the object's stuff (``drop-of-blood``),
+#: ``without`` takes something away (``snowman-without-snow``).
+SCENE_PREPOSITIONS = PREPOSITIONS - {"of", "without"}
+#: What may follow such a preposition and still be the object alone: a face drawn inside it.
+FACE_TOKENS = frozenset("face faces eyes eye tears smile smiling mouth halo".split())
+#: Tokens of a name whose drawing is the object in a state that changes its outline.
+STATE_TOKENS = frozenset("wilted withered derelict".split())
+#: Whole names whose head word is a homonym of the drawing (a speech balloon is no balloon).
+HOMONYM_NAMES = frozenset({"speech-balloon", "thought-balloon", "ear-of-corn"})
+#: Numbers that, before a plural head, say the drawing shows several of the object (``two-hearts``).
+COUNT_TOKENS = frozenset("two three four multiple".split())
+
+
+def depicts_alone(name: str) -> bool:
+    """True when an icon name says its drawing is its head object alone, in its usual state: not
+    a scene (``house-with-garden``, ``cloud-with-rain``, ``heart-on-fire``; ``sun-with-face`` is
+    the sun), not a homonym (``speech-balloon``), not several of it (``two-hearts``), not wilted or
+    derelict. The shape library's outlines are drawings of one object (:mod:`planner.training.library`);
+    the dataset's captions keep these names (a scene still shows its object)."""
+    tokens = name.lower().split("-")
+    if name.lower() in HOMONYM_NAMES or any(t in STATE_TOKENS for t in tokens):
+        return False
+    if tokens[-1].endswith("s") and any(t in COUNT_TOKENS for t in tokens[:-1]):
+        return False
+    for i, t in enumerate(tokens[1:-1], start=1):
+        if t in SCENE_PREPOSITIONS:
+            return bool(set(tokens[i + 1 :]) & FACE_TOKENS)
+    return True

@@ -255,7 +255,7 @@ def test_library_reads_the_library_sets_and_puts_emoji_designs_first(fake_cache:
                                                  min_train_icons=2, min_icons_for_val=99, workers=1))
     vocab = set(ds.vocabulary("train"))
     extra = library_set_silhouettes(fake_cache, vocab, sets=("fxemoji",), workers=1)
-    assert sorted(w for _, w, _ in extra) == ["heart", "house", "star"]  # plural folded, "kite" untrained
+    assert sorted(w for _, w, _, _ in extra) == ["heart", "house", "star"]  # plural folded, "kite" untrained
     refs = references(ds, extra)
     assert [s for s, _ in refs["heart"]].count("fxemoji") == 0  # a near-duplicate of mdi's heart
     assert [s for s, _ in refs["house"]].count("fxemoji") == 1 and [s for s, _ in refs["star"]].count("fxemoji") == 1
@@ -302,6 +302,38 @@ def test_library_ranks_a_drawing_by_other_designers_not_by_its_twin(monkeypatch:
     # were the twin another designer, it would vouch for the square ball, which would come first
     monkeypatch.setattr(icon_sets, "DESIGN_FAMILIES", {})
     assert first_ball() == "emojione"
+
+
+def test_depicts_alone_tells_the_object_from_scenes_homonyms_and_crowds() -> None:
+    from planner.training.names import depicts_alone
+
+    for name in ("balloon", "red-heart", "sun-with-face", "cat-face-with-tears-of-joy", "drop-of-blood",
+                 "snowman-without-snow", "two-hump-camel", "four-leaf-clover", "hammer"):
+        assert depicts_alone(name), name
+    for name in ("speech-balloon", "thought-balloon", "house-with-garden", "sun-behind-cloud", "heart-on-fire",
+                 "fork-and-knife", "leaf-fluttering-in-wind", "two-hearts", "wilted-flower", "derelict-house"):
+        assert not depicts_alone(name), name
+
+
+def test_library_references_are_the_object_alone_unless_a_word_has_nothing_else() -> None:
+    """A speech balloon is captioned "balloon" by the dataset's names; the library's balloon is a balloon."""
+    from planner.training.dataset import SilhouetteDataset
+    from planner.training.library import references
+
+    t = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+    disc = np.stack([np.cos(t), np.sin(t)], axis=1)
+    bubble = np.concatenate([disc[:40], [[-0.2, -1.6]], disc[44:]])
+    pear = np.stack([np.cos(t), 1.4 * np.sin(t) * (1.0 + 0.3 * np.cos(t))], axis=1)
+    drawings = [("noto", "balloon", bubble, "speech-balloon"), ("mdi", "balloon", disc, "balloon"),
+                ("twemoji", "nest", pear, "nest-with-eggs"), ("ph", "nest", pear * 0.9, "nest-with-eggs")]
+    ds = SilhouetteDataset(rings=[d[2] for d in drawings], words=[d[1] for d in drawings], sets=[d[0] for d in drawings],
+                           names=[d[3] for d in drawings], colours=np.full(4, -1), splits=["train"] * 4,
+                           word_colours={}, stats={})
+    extra = [("fxemoji", "balloon", bubble * 1.1 + 0.3, "thought-balloon"), ("fxemoji", "balloon", pear, "balloon")]
+    refs = references(ds, extra)
+    assert [s for s, _ in refs["balloon"]] == ["mdi", "fxemoji"]  # neither speech nor thought balloon
+    assert np.allclose(refs["balloon"][1][1], pear)
+    assert [s for s, _ in refs["nest"]] == ["twemoji", "ph"]  # only scenes: kept rather than no outline at all
 
 
 def test_build_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
