@@ -70,12 +70,15 @@ class SilhouetteJudge:
         from planner.training.names import depicts_alone
 
         keep = set(words) if words is not None else None
-        by_word: dict[str, list[tuple[np.ndarray, bool]]] = {}
+        by_word: dict[str, list[np.ndarray]] = {}
+        objects: dict[str, list[np.ndarray]] = {}
         for i in ds.indices(split):
             w = ds.words[i]
             if keep is None or w in keep:
-                by_word.setdefault(w, []).append((ds.rings[i], depicts_alone(ds.names[i])))
-        return cls({w: [r for r, ok in v if ok or not alone or not any(o for _, o in v)] for w, v in by_word.items()})
+                by_word.setdefault(w, []).append(ds.rings[i])
+                if depicts_alone(ds.names[i]):
+                    objects.setdefault(w, []).append(ds.rings[i])
+        return cls({w: objects.get(w) or v for w, v in by_word.items()} if alone else by_word)
 
     def first_index(self, word: str) -> int:
         """Index of ``word``'s first silhouette among the judge's (they follow in the order given)."""
