@@ -1,24 +1,32 @@
 """Which of a word's library outlines should come first (be the search's anchor)? Ranking rules
 compared on words the tests never use, judged by silhouettes the builder never saw.
 
-    .venv/bin/python bench/library_ranking.py [--cache DIR] [--no-library-sets]
+    .venv/bin/python bench/library_ranking.py [--cache DIR] [--no-library-sets] [--scorer SPEC]
 
 For every training word that is neither a paper word nor a held-out word (bench/wordsets.py), the
 builder's candidates (planner.training.library.typical over the word's references: training
 silhouettes plus, unless ``--no-library-sets``, the library-only emoji sets) are described by
 whether they are an emoji design, their rank and IoU among all references with the word's drawings
 by the candidate's own family of designers left out (what the shipped builder sorts by; ``icon
-left out``: the candidate's icon only, session 7's builder), their typicality (mean IoU with the word's references), a notch measure
-(area over the area of its morphological closing) and how well the 30-drone ordered formation keeps
-the outline. Each rule puts one candidate first, and two judges rank that formation's word:
+left out``: the candidate's icon only, session 7's builder), the rank a scorer (the embedded model
+unless ``--scorer``) gives the word's prompt "A <colour> <word> shape" among every training word's
+for the candidate's 30-drone formation, their typicality (mean IoU with the word's references), a
+notch measure (area over the area of its morphological closing) and how well the 30-drone ordered
+formation keeps the outline. Each rule puts one candidate first, and two judges rank that
+formation's word:
 
-* ``val``: the validation split (the training sets' own style mix, mostly UI glyphs);
+* ``val``: the validation split (the training sets' own style mix, mostly UI glyphs). Its drawings
+  are by the training sets' designers, often a variant of a training candidate (mdi draws a word
+  several times), so each candidate is judged with its word's validation drawings by its own
+  family of designers left out (session 10; before, a training candidate's twin vouched for it);
 * ``other emoji``: twemoji, noto and noto-v1, taken out of the builder's references for this run:
   other designers' pictures of the objects, the kind of judge the fidelity figures use (their
   reserved sets are emoji too), without touching a test word or a reserved set.
 
-Prints top-1 / top-5 of the first outline and the top-5 of the better of the first two (the
-library keeps two), per judge.
+Prints top-1 / top-5 of the first outline, the top-5 of the better of the first two (the
+library keeps two), the first outline's mean log rank and the share of first outlines that are a
+training set's drawing (the model was trained on those: a rule that reads the scorer leans to
+them), per judge.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from wordsets import HELDOUT_WORDS  # noqa: E402
 from planner.contour import resample_closed  # noqa: E402
 from planner.library import normalise_outline, simple_formation  # noqa: E402
 from planner.training.dataset import PAPER_WORDS  # noqa: E402
-from planner.training.icons import EMOJI_SETS  # noqa: E402
+from planner.training.icons import EMOJI_SETS, LIBRARY_SETS, design_family  # noqa: E402
 from planner.training.judge import SilhouetteJudge, normalised_mask  # noqa: E402
 from planner.training.library import (  # noqa: E402
     CANDIDATES,
@@ -58,6 +66,10 @@ RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
     "the same, icon left out (session 7)": lambda r: (not (r["emoji"] and r["rank1"] <= EMOJI_RANK),
                                                        r["rank1"], -r["best1"]),
     "rank, then best IoU": lambda r: (r["rank"], -r["best"]),
+    "scorer rank, then best IoU": lambda r: (r["clip"], -r["best"]),
+    "rank x scorer rank, best IoU (session 10)": lambda r: (r["rank"] * r["clip"], -r["best"]),
+    "emoji if rank <= 20 first, rank x scorer rank": lambda r: (not (r["emoji"] and r["rank"] <= EMOJI_RANK),
+                                                                 r["rank"] * r["clip"], -r["best"]),
     "icon left out: rank, best IoU (session 6)": lambda r: (r["rank1"], -r["best1"]),
     "emoji first, rank, best IoU": lambda r: (not r["emoji"], r["rank"], -r["best"]),
     "emoji first, rank <= 5 alike, best IoU": lambda r: (not r["emoji"], max(r["rank"], 5), -r["best"]),
@@ -75,19 +87,37 @@ def _masks(rings: list[np.ndarray]) -> np.ndarray:
     return np.stack([normalised_mask(r).reshape(-1) for r in rings]).astype(np.float64)
 
 
-def _rank(judge: SilhouetteJudge, formation: np.ndarray, word: str) -> int:
-    scores = judge.word_scores(formation)
+def _rank(judge: SilhouetteJudge, formation: np.ndarray, word: str, exclude: list[int] | None = None) -> int:
+    scores = judge.word_scores(formation, exclude=exclude or None)
     return int((scores > scores[judge.words.index(word)]).sum()) + 1
 
 
-def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge, word: str) -> list[Row]:
+def scorer_ranks(scorer, word: str, outlines: list[np.ndarray], vocabulary: list[str]) -> np.ndarray:
+    """Rank (1 = best) of ``word`` among ``vocabulary`` for each outline's 30-drone formation (the
+    polygon through them, filled in the word's colour as the search draws it) by the scorer's
+    similarity with "A <colour> <v> shape" for every ``v``."""
+    from planner.colours import COLOURS
+    from planner.render import contour_masks
+    from planner.shape import make_prompt, pick_colour
+
+    colour = pick_colour(scorer, word)
+    formations = [f if (f := simple_formation(o, JUDGE_DRONES)) is not None else resample_closed(o, JUDGE_DRONES, start=0)
+                  for o in outlines]
+    sims = (scorer.encode_masks(contour_masks(formations, scorer.image_size), COLOURS[colour])
+            @ scorer.encode_texts([make_prompt(colour, v) for v in vocabulary]).T)
+    return (sims > sims[:, [vocabulary.index(word)]]).sum(axis=1) + 1
+
+
+def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge, word: str, scorer) -> list[Row]:
     """The builder's candidates of ``word`` with their features (``formation``: the 30 drones)."""
     sets = [s for s, _ in refs[word]]
     rings = [r for _, r in refs[word]]
     all_masks = _masks(rings)
     own0 = judge.first_index(word)
     rows = []
-    for k in typical(rings, CANDIDATES):
+    cands = typical(rings, CANDIDATES)
+    seen = scorer_ranks(scorer, word, [normalise_outline(rings[k]) for k in cands], judge.words)
+    for k, clip in zip(cands, seen, strict=True):
         outline = normalise_outline(rings[k])
         formation = resample_closed(outline, JUDGE_DRONES, start=0)
         rank, best = recognisability(judge, formation, word, own_drawings(judge, refs, word, k))
@@ -100,28 +130,37 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
         rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
+                     "clip": int(clip), "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
                      "mean": mean, "closed": closed,
                      "kept": kept, "formation": formation if ordered is None else ordered})
     return rows
 
 
-def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJudge, words: list[str], label: str) -> None:
-    """Print each rule's figures for ``words`` (builder over ``refs``, judged by ``vjudge``)."""
+def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJudge, words: list[str], label: str,
+            scorer, vsets: dict[str, list[str]] | None = None) -> None:
+    """Print each rule's figures for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets``:
+    the sets of the judge's drawings of each word, to leave out those by a candidate's own family)."""
     judge = SilhouetteJudge({w: [r for _, r in v] for w, v in refs.items()})
     firsts: dict[str, list[int]] = {name: [] for name in RULES}
     pairs: dict[str, list[int]] = {name: [] for name in RULES}
+    trained: dict[str, list[bool]] = {name: [] for name in RULES}
     for w in words:
-        rows = describe(refs, judge, w)
-        vranks = [_rank(vjudge, r["formation"], w) for r in rows]
+        rows = describe(refs, judge, w, scorer)
+        first = vjudge.first_index(w)
+        vranks = [_rank(vjudge, r["formation"], w, None if vsets is None else
+                        [first + j for j, s in enumerate(vsets[w]) if design_family(s) == r["family"]]) for r in rows]
         for name, key in RULES.items():
             order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
             firsts[name].append(vranks[order[0]])
             pairs[name].append(min(vranks[i] for i in order[:2]))
+            trained[name].append(bool(rows[order[0]]["trained"]))
     print(f"\n{label}: {len(words)} words (neither paper nor held-out), judged among {len(vjudge.words)} words")
-    print(f"{'rule':46s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s}")
+    print(f"{'rule':46s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s} {'mean log rank':>14s}"
+          f" {'trained first':>14s}")
     for name in RULES:
         a, b = np.array(firsts[name]), np.array(pairs[name])
-        print(f"{name:46s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%")
+        print(f"{name:46s} {100 * np.mean(a == 1):10.1f}% {100 * np.mean(a <= 5):10.1f}% {100 * np.mean(b <= 5):16.1f}%"
+              f" {np.mean(np.log(a)):14.3f} {100 * np.mean(trained[name]):13.0f}%")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,7 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", type=Path, default=default_cache_dir(), help="the training cache (dataset)")
     ap.add_argument("--no-library-sets", action="store_true", help="references from the training split only")
+    ap.add_argument("--scorer", default="embedded", help="the scorer whose rank some rules read (default: embedded)")
     args = ap.parse_args(argv)
+    from planner.scorers import create_scorer
+
+    scorer = create_scorer(args.scorer, device="cpu")
     ds = cached_dataset(args.cache)
     vocab = set(ds.vocabulary("train"))
     extra = library_set_silhouettes(args.cache, vocab)  # noto-v1 joins the "other emoji" judge either way
@@ -140,9 +183,12 @@ def main(argv: list[str] | None = None) -> int:
 
     refs = references(ds, [] if args.no_library_sets else extra)
     val: dict[str, list[np.ndarray]] = {}
+    vsets: dict[str, list[str]] = {}
     for i in ds.indices("val"):
         val.setdefault(ds.words[i], []).append(ds.rings[i])
-    compare(refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested], "val split")
+        vsets.setdefault(ds.words[i], []).append(ds.sets[i])
+    compare(refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested],
+            "val split (a candidate's own family's drawings left out)", scorer, vsets)
 
     # other designers' emoji: the judge's sets leave the references (noto-v1 is always read for the judge)
     judged: dict[str, list[np.ndarray]] = {}
@@ -156,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     # the same words with or without the library sets: those the training sets alone give two references
     alone = references(ds, [], leave_out=JUDGE_SETS)
     words = [w for w in sorted(judged) if w not in tested and len(alone.get(w, [])) >= 2]
-    compare(rest, SilhouetteJudge(judged), words, "other emoji (twemoji, noto, noto-v1 left out of the references)")
+    compare(rest, SilhouetteJudge(judged), words, "other emoji (twemoji, noto, noto-v1 left out of the references)",
+            scorer)
     return 0
 
 
