@@ -17,8 +17,9 @@ formation's word:
 
 * ``val``: the validation split (the training sets' own style mix, mostly UI glyphs). Its drawings
   are by the training sets' designers, often a variant of a training candidate (mdi draws a word
-  several times), so each candidate is judged with its word's validation drawings by its own
-  family of designers left out (session 10; before, a training candidate's twin vouched for it);
+  several times), so a word is judged only by its validation drawings from families of designers
+  that drew none of its candidates, and words left with none are skipped (session 10; before, a
+  training candidate's twin vouched for it);
 * ``other emoji``: twemoji, noto and noto-v1, taken out of the builder's references for this run:
   other designers' pictures of the objects, the kind of judge the fidelity figures use (their
   reserved sets are emoji too), without touching a test word or a reserved set.
@@ -139,22 +140,29 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
 def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJudge, words: list[str], label: str,
             scorer, vsets: dict[str, list[str]] | None = None) -> None:
     """Print each rule's figures for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets``:
-    the sets of the judge's drawings of each word, to leave out those by a candidate's own family)."""
+    the sets of the judge's drawings of each word: those by the family of any of the word's
+    candidates are left out, and a word with none left is skipped)."""
     judge = SilhouetteJudge({w: [r for _, r in v] for w, v in refs.items()})
     firsts: dict[str, list[int]] = {name: [] for name in RULES}
     pairs: dict[str, list[int]] = {name: [] for name in RULES}
     trained: dict[str, list[bool]] = {name: [] for name in RULES}
+    judged = 0
     for w in words:
         rows = describe(refs, judge, w, scorer)
-        first = vjudge.first_index(w)
-        vranks = [_rank(vjudge, r["formation"], w, None if vsets is None else
-                        [first + j for j, s in enumerate(vsets[w]) if design_family(s) == r["family"]]) for r in rows]
+        exclude = None
+        if vsets is not None:
+            first, families = vjudge.first_index(w), {r["family"] for r in rows}
+            exclude = [first + j for j, s in enumerate(vsets[w]) if design_family(s) in families]
+            if len(exclude) == len(vsets[w]):
+                continue
+        judged += 1
+        vranks = [_rank(vjudge, r["formation"], w, exclude) for r in rows]
         for name, key in RULES.items():
             order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
             firsts[name].append(vranks[order[0]])
             pairs[name].append(min(vranks[i] for i in order[:2]))
             trained[name].append(bool(rows[order[0]]["trained"]))
-    print(f"\n{label}: {len(words)} words (neither paper nor held-out), judged among {len(vjudge.words)} words")
+    print(f"\n{label}: {judged} of {len(words)} words (neither paper nor held-out), judged among {len(vjudge.words)} words")
     print(f"{'rule':46s} {'first top-1':>11s} {'first top-5':>11s} {'best of 2, top-5':>17s} {'mean log rank':>14s}"
           f" {'trained first':>14s}")
     for name in RULES:
@@ -188,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         val.setdefault(ds.words[i], []).append(ds.rings[i])
         vsets.setdefault(ds.words[i], []).append(ds.sets[i])
     compare(refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested],
-            "val split (a candidate's own family's drawings left out)", scorer, vsets)
+            "val split (only drawings by families that drew none of the word's candidates)", scorer, vsets)
 
     # other designers' emoji: the judge's sets leave the references (noto-v1 is always read for the judge)
     judged: dict[str, list[np.ndarray]] = {}
