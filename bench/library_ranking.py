@@ -22,7 +22,8 @@ formation's word:
   training candidate's twin vouched for it);
 * ``other emoji``: twemoji, noto and noto-v1, taken out of the builder's references for this run:
   other designers' pictures of the objects, the kind of judge the fidelity figures use (their
-  reserved sets are emoji too), without touching a test word or a reserved set.
+  reserved sets are emoji too), without touching a test word or a reserved set. The model was
+  trained on twemoji and noto, so this judge flatters a rule that reads the scorer.
 
 Prints top-1 / top-5 of the first outline, the top-5 of the better of the first two (the
 library keeps two), the first outline's mean log rank and the share of first outlines that are a
