@@ -94,17 +94,15 @@ def _rank(judge: SilhouetteJudge, formation: np.ndarray, word: str, exclude: lis
     return int((scores > scores[judge.words.index(word)]).sum()) + 1
 
 
-def scorer_ranks(scorer, word: str, outlines: list[np.ndarray], vocabulary: list[str]) -> np.ndarray:
-    """Rank (1 = best) of ``word`` among ``vocabulary`` for each outline's 30-drone formation (the
-    polygon through them, filled in the word's colour as the search draws it) by the scorer's
-    similarity with "A <colour> <v> shape" for every ``v``."""
+def scorer_ranks(scorer, word: str, formations: list[np.ndarray], vocabulary: list[str]) -> np.ndarray:
+    """Rank (1 = best) of ``word`` among ``vocabulary`` for each formation (the polygon through its
+    drones, filled in the word's colour as the search draws it) by the scorer's similarity with
+    "A <colour> <v> shape" for every ``v``."""
     from planner.colours import COLOURS
     from planner.render import contour_masks
     from planner.shape import make_prompt, pick_colour
 
     colour = pick_colour(scorer, word)
-    formations = [f if (f := simple_formation(o, JUDGE_DRONES)) is not None else resample_closed(o, JUDGE_DRONES, start=0)
-                  for o in outlines]
     sims = (scorer.encode_masks(contour_masks(formations, scorer.image_size), COLOURS[colour])
             @ scorer.encode_texts([make_prompt(colour, v) for v in vocabulary]).T)
     return (sims > sims[:, [vocabulary.index(word)]]).sum(axis=1) + 1
@@ -117,9 +115,7 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
     all_masks = _masks(rings)
     own0 = judge.first_index(word)
     rows = []
-    cands = typical(rings, CANDIDATES)
-    seen = scorer_ranks(scorer, word, [normalise_outline(rings[k]) for k in cands], judge.words)
-    for k, clip in zip(cands, seen, strict=True):
+    for k in typical(rings, CANDIDATES):
         outline = normalise_outline(rings[k])
         formation = resample_closed(outline, JUDGE_DRONES, start=0)
         rank, best = recognisability(judge, formation, word, own_drawings(judge, refs, word, k))
@@ -132,9 +128,11 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
         rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
-                     "clip": int(clip), "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
+                     "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
                      "mean": mean, "closed": closed,
                      "kept": kept, "formation": formation if ordered is None else ordered})
+    for r, clip in zip(rows, scorer_ranks(scorer, word, [r["formation"] for r in rows], judge.words), strict=True):
+        r["clip"] = int(clip)
     return rows
 
 
