@@ -62,8 +62,9 @@ def baseline_score(scorer, prompt: str, rgb, m: int) -> float:
     return float(scorer.similarity(prompt, render_formations(pts, np.zeros(len(pts)), rgb, scorer.image_size, one_polygon=True)).max())
 
 
-def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> None:
-    """One tile per word: the final formation's filled contour with its drones."""
+def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96, titles: list[str] | None = None) -> None:
+    """One tile per word: the final formation's filled contour with its drones, titled by its word
+    (or by ``titles``, one per row)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,12 +74,12 @@ def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96) -> N
     fig, axes = plt.subplots(n_rows, cols, figsize=(1.3 * cols, 1.45 * n_rows), dpi=110, squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
-    for ax, row in zip(axes.ravel(), rows, strict=False):
+    for i, (ax, row) in enumerate(zip(axes.ravel(), rows, strict=False)):
         pts = np.array(row["points"])
         ax.imshow(render_polygon(pts, tuple(row["colour_rgb"]), px), alpha=0.55)
         p = Canvas(px).to_pixels(pts)
         ax.scatter(p[:, 0], p[:, 1], s=3, c="k")
-        ax.set_title(row["word"], fontsize=7)
+        ax.set_title(row["word"] if titles is None else titles[i], fontsize=7 if titles is None else 9)
     fig.tight_layout()
     write_atomic(path, figure_png(fig))
 

@@ -1,0 +1,156 @@
+"""Blind reading: do people name a formation as its word, without being told the word?
+
+    .venv/bin/python bench/blind_reading.py montage r.json [more.json ...] --out set.png [--seed S]
+    .venv/bin/python bench/blind_reading.py prompt set.png [--open]
+    .venv/bin/python bench/blind_reading.py score set.key.json answers.json [more answers ...]
+
+``montage`` draws the final formations of ``bench/paper_assess.py --json`` runs as one unlabelled
+montage, shuffled by a seed and numbered (each in its word's colour, with its drones, as
+``paper_assess.py --montage`` draws them), and writes the answer key beside it (``set.key.json``:
+number -> word). Show the picture, and nothing else, to a reader who has not seen the words.
+
+``prompt`` prints the instructions a reader gets: by default a *closed* reading (the 92 candidate
+words of ``bench/recognisability.py``, in alphabetical order, to choose from), with ``--open`` an
+*open* one (no list: the reader names each shape in their own words, the stricter test: the
+closed list tells the reader which objects to expect). Either way the reader gives 3 guesses per
+shape, most likely first, as JSON ``{"1": ["cloud", "hat", "ghost"], ...}``.
+
+``score`` counts, per reader, the shapes whose first guess is their word (named at once) and those
+with their word among the 3 guesses. An open answer names the word when the answer, or one of its
+words, is the word or one of its :data:`SYNONYMS` (a plural folded: "cherries" is "cherry", "maple
+leaf" is "leaf", "airplane" is "plane"). The synonyms were written before any open answer was read
+(session 11) and stay as they are, so that a reading cannot be scored to taste.
+
+This is the judge the issue's "by eye" asks for, made blind: the labelled montage tells the eye
+what to look for. Session 11's readers were helper sessions of the assistant that develops this
+project (a vision-language model), each seeing only the picture: blind to the words, though not
+independent of each other's training; their answers are in ``bench/readings/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from paper_assess import montage_png  # noqa: E402
+from wordsets import candidates  # noqa: E402
+
+from planner.training.dataset import PAPER_WORDS  # noqa: E402
+from shows.io import write_atomic  # noqa: E402
+
+#: Other names an open reader may give a word (any of the answer's words may match).
+SYNONYMS: dict[str, tuple[str, ...]] = {
+    "bear": ("teddy",), "bicycle": ("bike", "cycle"),
+    "bird": ("chick", "dove", "pigeon", "sparrow", "robin", "duck", "chicken", "hen", "rooster", "swallow", "parrot",
+             "eagle", "owl", "songbird", "duckling"),
+    "boat": ("ship", "sailboat", "yacht", "canoe", "ferry"), "car": ("automobile", "taxi", "sedan"),
+    "cat": ("kitten", "kitty"), "cherry": ("cherries",), "cup": ("mug", "teacup"), "diamond": ("gem", "gemstone", "jewel"),
+    "drop": ("droplet", "raindrop", "teardrop"), "raindrop": ("droplet", "drop", "teardrop"),
+    "hat": ("cap", "bowler", "fedora"), "house": ("home", "hut", "cottage"), "lightning": ("bolt", "thunderbolt"),
+    "moon": ("crescent",), "plane": ("airplane", "aeroplane", "jet", "aircraft", "airliner"), "puzzle": ("jigsaw",),
+    "shoe": ("boot", "sneaker", "trainer"), "train": ("locomotive", "tram"), "tree": ("fir", "pine", "spruce"),
+    "axe": ("ax", "hatchet"), "cap": ("hat",), "phone": ("telephone", "smartphone", "mobile", "cellphone", "handset"),
+    "dagger": ("knife", "sword"), "dove": ("pigeon", "bird"), "wastebasket": ("bin", "trash", "wastebin", "basket"),
+    "donkey": ("mule",), "eggplant": ("aubergine",), "cloth": ("towel", "fabric", "rag"), "chime": ("bell",),
+    "nut": ("acorn", "hazelnut", "walnut", "peanut"), "briefcase": ("suitcase", "case"),
+}
+
+_ASK = ("For every number 1-{n}, give your 3 best guesses{source}, most likely first.\n\nReply with exactly one "
+        'JSON object and nothing else, mapping each number (as a string) to a list of 3 {what}, e.g. '
+        '{{"1": ["cloud", "hat", "bird"], "2": [...], ...}}.')
+_INTRO = ("Look only at the image {png}: do not open any other file, run code or look anything up; the test is "
+          "only valid if you judge from the picture alone.\n\nThe image shows {n} numbered silhouettes. Each is a "
+          "formation of 30 drones (the black dots) in a light show, filled in the colour the show would light "
+          "them.")
+
+
+def names(word: str, answer: str) -> bool:
+    """True when the open ``answer`` names ``word`` (see the module docstring)."""
+    accepted = {word, *SYNONYMS.get(word, ())}
+    text = answer.lower().strip().replace("-", " ")
+    tokens = set(text.split())
+    tokens |= {t[:-1] for t in tokens if t.endswith("s")} | {t[:-3] + "y" for t in tokens if t.endswith("ies")}
+    return text in accepted or bool(tokens & accepted)
+
+
+def make_montage(runs: list[Path], out: Path, seed: int) -> dict[str, str]:
+    """Write the shuffled, numbered montage of ``runs``' formations to ``out``; returns the key."""
+    rows = [row for run in runs for row in json.loads(run.read_text(encoding="utf-8"))["words"]]
+    order = np.random.default_rng(seed).permutation(len(rows))
+    shuffled = [rows[i] for i in order]
+    montage_png(shuffled, out, titles=[str(i + 1) for i in range(len(rows))])
+    return {str(i + 1): row["word"] for i, row in enumerate(shuffled)}
+
+
+def prompt(png: Path, n: int, open_reading: bool) -> str:
+    """The instructions a reader of the ``n``-shape montage ``png`` gets."""
+    intro = _INTRO.format(png=png, n=n)
+    if open_reading:
+        return (f"{intro} Each one is meant to depict one everyday object, animal, plant, food or symbol. Name "
+                "each one as a member of the audience would, in your own words: one or two English words (a noun); "
+                "no list is given. If a silhouette looks like nothing in particular, still give your best guess. "
+                + _ASK.format(n=n, source="", what="short names"))
+    words = sorted(candidates(list(PAPER_WORDS)))
+    return (f"{intro} Each one is meant to depict one object, named by one word from this list of {len(words)} "
+            f"words:\n\n{', '.join(words)}\n\nWords may repeat or not appear; judge each silhouette on its own, as "
+            "a member of a light-show audience would: what does it look like? "
+            + _ASK.format(n=n, source=" from the list", what="words"))
+
+
+def score(key: dict[str, str], answers: dict[str, list[str]]) -> tuple[int, int, list[str]]:
+    """(named first, named among the 3 guesses, the misses as "word->first guess", * where among the 3)."""
+    first = among = 0
+    misses = []
+    for number, word in key.items():
+        guesses = answers.get(number, [])
+        hit = [names(word, g) for g in guesses[:3]]
+        first += bool(hit and hit[0])
+        among += any(hit)
+        if not (hit and hit[0]):
+            misses.append(f"{word}->{guesses[0] if guesses else '?'}{'*' if any(hit) else ''}")
+    return first, among, sorted(misses)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    m = sub.add_parser("montage", help="an unlabelled, shuffled, numbered montage and its key")
+    m.add_argument("runs", type=Path, nargs="+", help="paper_assess.py --json outputs")
+    m.add_argument("--out", type=Path, required=True, help="the montage PNG (the key goes beside it, .key.json)")
+    m.add_argument("--seed", type=int, default=0, help="the shuffle")
+    p = sub.add_parser("prompt", help="print the reader's instructions")
+    p.add_argument("montage", type=Path)
+    p.add_argument("--open", action="store_true", help="open naming: no list of words")
+    s = sub.add_parser("score", help="score readers' answers against the key")
+    s.add_argument("key", type=Path)
+    s.add_argument("answers", type=Path, nargs="+")
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "montage":
+            key = make_montage(args.runs, args.out, args.seed)
+            key_path = args.out.with_suffix(".key.json")
+            write_atomic(key_path, (json.dumps(key, indent=0) + "\n").encode())
+            print(f"montage: {args.out} ({len(key)} shapes), key: {key_path}")
+        elif args.cmd == "prompt":
+            key = json.loads(args.montage.with_suffix(".key.json").read_text(encoding="utf-8"))
+            print(prompt(args.montage, len(key), args.open))
+        else:
+            key = json.loads(args.key.read_text(encoding="utf-8"))
+            for path in args.answers:
+                first, among, misses = score(key, json.loads(path.read_text(encoding="utf-8")))
+                print(f"{path}: named at once {first}/{len(key)} ({100 * first / len(key):.0f} %), among 3 guesses "
+                      f"{among}/{len(key)} ({100 * among / len(key):.0f} %)\n  missed: {', '.join(misses) or 'none'}")
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"blind_reading: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
