@@ -3,6 +3,7 @@
     .venv/bin/python bench/blind_reading.py montage r.json [more.json ...] --out set.png [--seed S]
     .venv/bin/python bench/blind_reading.py prompt set.png [--open]
     .venv/bin/python bench/blind_reading.py score set.key.json answers.json [more answers ...]
+    .venv/bin/python bench/blind_reading.py library --out-dir DIR [--words 100] [--seed 20261217]
 
 ``montage`` draws the final formations of ``bench/paper_assess.py --json`` runs as one unlabelled
 montage, shuffled by a seed and numbered (each in its word's colour, with its drones, as
@@ -14,6 +15,14 @@ words of ``bench/recognisability.py``, in alphabetical order, to choose from), w
 *open* one (no list: the reader names each shape in their own words, the stricter test: the
 closed list tells the reader which objects to expect). Either way the reader gives 3 guesses per
 shape, most likely first, as JSON ``{"1": ["cloud", "hat", "ghost"], ...}``.
+
+``library`` draws the shape library's first and second outlines (as the 30 drones the search
+starts from, ordered where the polygon is simple) of words no test uses (neither a paper, held-out
+nor distractor word, with an emoji drawing among their training silhouettes: objects, not UI
+glyphs), sampled with a seed, as four montages of 50 (``first0``, ``first1``, ``second0``,
+``second1``: each word appears once in a first and once in a second montage, never twice in front
+of one reader) with their keys and instructions (a closed list of the sampled words): does a
+reader name a word's first outline more often than its second, as the library's order says?
 
 ``score`` counts, per reader, the shapes whose first guess is their word (named at once) and those
 with their word among the 3 guesses. An open answer names the word when the answer, or one of its
@@ -88,15 +97,16 @@ def make_montage(runs: list[Path], out: Path, seed: int) -> dict[str, str]:
     return {str(i + 1): row["word"] for i, row in enumerate(shuffled)}
 
 
-def prompt(png: Path, n: int, open_reading: bool) -> str:
-    """The instructions a reader of the ``n``-shape montage ``png`` gets."""
+def prompt(png: Path, n: int, open_reading: bool, words: list[str] | None = None) -> str:
+    """The instructions a reader of the ``n``-shape montage ``png`` gets (a closed reading chooses among
+    ``words``, by default the 92 candidates)."""
     intro = _INTRO.format(png=png, n=n)
     if open_reading:
         return (f"{intro} Each one is meant to depict one everyday object, animal, plant, food or symbol. Name "
                 "each one as a member of the audience would, in your own words: one or two English words (a noun); "
                 "no list is given. If a silhouette looks like nothing in particular, still give your best guess. "
                 + _ASK.format(n=n, source="", what="short names"))
-    words = sorted(candidates(list(PAPER_WORDS)))
+    words = sorted(words or candidates(list(PAPER_WORDS)))
     return (f"{intro} Each one is meant to depict one object, named by one word from this list of {len(words)} "
             f"words:\n\n{', '.join(words)}\n\nWords may repeat or not appear; judge each silhouette on its own, as "
             "a member of a light-show audience would: what does it look like? "
@@ -117,6 +127,47 @@ def score(key: dict[str, str], answers: dict[str, list[str]]) -> tuple[int, int,
     return first, among, sorted(misses)
 
 
+def library_montages(out_dir: Path, n_words: int, seed: int) -> list[Path]:
+    """Write the ``library`` montages, keys and instructions into ``out_dir``; returns the montages."""
+    from planner.colours import COLOURS
+    from planner.library import library_formations, load_library
+    from planner.scorers import create_scorer
+    from planner.shape import pick_colour
+    from planner.training.build import cached_dataset
+    from planner.training.icons import EMOJI_SETS, default_cache_dir
+
+    points, _ = library_formations(30, ordered=True)
+    _, words = load_library()
+    first: dict[str, int] = {}
+    second: dict[str, int] = {}
+    for i, w in enumerate(words):
+        (first if w not in first else second).setdefault(w, i)
+    ds = cached_dataset(default_cache_dir())
+    objects = {ds.words[i] for i in ds.indices("train") if ds.sets[i] in EMOJI_SETS}
+    tested = set(candidates(list(PAPER_WORDS)))
+    pool = sorted(w for w in second if w not in tested and w in objects)
+    if n_words > len(pool) or n_words % 2:
+        raise ValueError(f"--words must be even and at most {len(pool)}")
+    chosen = sorted(np.random.default_rng(seed).choice(pool, n_words, replace=False).tolist())
+    scorer = create_scorer("embedded", device="cpu")
+    colours = {w: COLOURS[pick_colour(scorer, w)] for w in chosen}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for which, index in (("first", first), ("second", second)):
+        for half in (0, 1):
+            group = chosen[half * n_words // 2:(half + 1) * n_words // 2]
+            rows = [{"word": w, "points": points[index[w]].tolist(), "colour_rgb": list(colours[w])} for w in group]
+            order = np.random.default_rng(100 + half + (10 if which == "second" else 0)).permutation(len(rows))
+            rows = [rows[i] for i in order]
+            png = out_dir / f"{which}{half}.png"
+            montage_png(rows, png, titles=[str(i + 1) for i in range(len(rows))])
+            key = {str(i + 1): r["word"] for i, r in enumerate(rows)}
+            write_atomic(png.with_suffix(".key.json"), (json.dumps(key, indent=0) + "\n").encode())
+            write_atomic(png.with_suffix(".prompt.txt"), (prompt(png, len(rows), False, chosen) + "\n").encode())
+            written.append(png)
+    return written
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -130,8 +181,16 @@ def main(argv: list[str] | None = None) -> int:
     s = sub.add_parser("score", help="score readers' answers against the key")
     s.add_argument("key", type=Path)
     s.add_argument("answers", type=Path, nargs="+")
+    lib = sub.add_parser("library", help="montages of the library's first and second outlines of validation words")
+    lib.add_argument("--out-dir", type=Path, required=True)
+    lib.add_argument("--words", type=int, default=100, help="words sampled (even)")
+    lib.add_argument("--seed", type=int, default=20261217, help="the sample")
     args = ap.parse_args(argv)
     try:
+        if args.cmd == "library":
+            for png in library_montages(args.out_dir, args.words, args.seed):
+                print(f"montage: {png}, key: {png.with_suffix('.key.json')}, instructions: {png.with_suffix('.prompt.txt')}")
+            return 0
         if args.cmd == "montage":
             key = make_montage(args.runs, args.out, args.seed)
             key_path = args.out.with_suffix(".key.json")
