@@ -1,6 +1,6 @@
 """Blind reading: do people name a formation as its word, without being told the word?
 
-    .venv/bin/python bench/blind_reading.py montage r.json [more.json ...] --out set.png [--seed S]
+    .venv/bin/python bench/blind_reading.py montage r.json [more.json ...] --out set.png [--seed S | --like other.key.json]
     .venv/bin/python bench/blind_reading.py prompt set.png [--open]
     .venv/bin/python bench/blind_reading.py score set.key.json answers.json [more answers ...]
     .venv/bin/python bench/blind_reading.py library --out-dir DIR [--words 100] [--seed 20261217]
@@ -88,11 +88,19 @@ def names(word: str, answer: str) -> bool:
     return text in accepted or bool(tokens & accepted)
 
 
-def make_montage(runs: list[Path], out: Path, seed: int) -> dict[str, str]:
-    """Write the shuffled, numbered montage of ``runs``' formations to ``out``; returns the key."""
+def make_montage(runs: list[Path], out: Path, seed: int, like: Path | None = None) -> dict[str, str]:
+    """Write the shuffled, numbered montage of ``runs``' formations to ``out``; returns the key.
+    ``like``: another montage's key: its words in its order instead (the same layout, other formations)."""
     rows = [row for run in runs for row in json.loads(run.read_text(encoding="utf-8"))["words"]]
-    order = np.random.default_rng(seed).permutation(len(rows))
-    shuffled = [rows[i] for i in order]
+    if like is not None:
+        by_word = {row["word"]: row for row in rows}
+        wanted = list(json.loads(like.read_text(encoding="utf-8")).values())
+        if missing := [w for w in wanted if w not in by_word]:
+            raise ValueError(f"{like}: the runs have no formation of {', '.join(missing)}")
+        shuffled = [by_word[w] for w in wanted]
+    else:
+        order = np.random.default_rng(seed).permutation(len(rows))
+        shuffled = [rows[i] for i in order]
     montage_png(shuffled, out, titles=[str(i + 1) for i in range(len(rows))])
     return {str(i + 1): row["word"] for i, row in enumerate(shuffled)}
 
@@ -175,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("runs", type=Path, nargs="+", help="paper_assess.py --json outputs")
     m.add_argument("--out", type=Path, required=True, help="the montage PNG (the key goes beside it, .key.json)")
     m.add_argument("--seed", type=int, default=0, help="the shuffle")
+    m.add_argument("--like", type=Path, default=None, help="another montage's key: draw its words in its order")
     p = sub.add_parser("prompt", help="print the reader's instructions")
     p.add_argument("montage", type=Path)
     p.add_argument("--open", action="store_true", help="open naming: no list of words")
@@ -192,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"montage: {png}, key: {png.with_suffix('.key.json')}, instructions: {png.with_suffix('.prompt.txt')}")
             return 0
         if args.cmd == "montage":
-            key = make_montage(args.runs, args.out, args.seed)
+            key = make_montage(args.runs, args.out, args.seed, args.like)
             key_path = args.out.with_suffix(".key.json")
             write_atomic(key_path, (json.dumps(key, indent=0) + "\n").encode())
             print(f"montage: {args.out} ({len(key)} shapes), key: {key_path}")
