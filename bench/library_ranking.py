@@ -12,7 +12,8 @@ left out``: the candidate's icon only, session 7's builder), the rank a scorer (
 unless ``--scorer``) gives the word's prompt "A <colour> <word> shape" among every training word's
 for the candidate's 30-drone formation, their typicality (mean IoU with the word's references), a
 notch measure (area over the area of its morphological closing) and how well the 30-drone ordered
-formation keeps the outline. Each rule puts one candidate first, and two judges rank that
+formation keeps the outline, and the solidity of that formation's polygon (its area over its convex
+hull's: a blob or a box is near 1). Each rule puts one candidate first, and two judges rank that
 formation's word:
 
 * ``val``: the validation split (the training sets' own style mix, mostly UI glyphs). Its drawings
@@ -80,6 +81,8 @@ RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
     "rank <= 5 alike, typicality x notches": lambda r: (max(r["rank"], 5), -r["mean"] * r["closed"]),
     "typicality alone": lambda r: (-r["mean"],),
     "formation keeps < 0.93 of outline last": lambda r: (r["kept"] < 0.93, r["rank"], -r["best"]),
+    "rank <= 20 alike, least solid first (session 11)": lambda r: (
+        r["rank"] > EMOJI_RANK, r["solidity"] if r["rank"] <= EMOJI_RANK else 0.0, r["rank"], -r["best"]),
 }
 #: The sets the "other emoji" judge holds (left out of that run's references).
 JUDGE_SETS = frozenset({"twemoji", "noto", "noto-v1"})
@@ -127,7 +130,9 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         ordered = simple_formation(outline, JUDGE_DRONES)
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
+        drawn = Polygon(formation if ordered is None else ordered).buffer(0)
         rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
+                     "solidity": drawn.area / max(drawn.convex_hull.area, 1e-12),
                      "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
                      "mean": mean, "closed": closed,
                      "kept": kept, "formation": formation if ordered is None else ordered})
