@@ -81,7 +81,7 @@ RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
     "rank <= 5 alike, typicality x notches": lambda r: (max(r["rank"], 5), -r["mean"] * r["closed"]),
     "typicality alone": lambda r: (-r["mean"],),
     "formation keeps < 0.93 of outline last": lambda r: (r["kept"] < 0.93, r["rank"], -r["best"]),
-    "rank <= 20 alike, least solid first (session 11)": lambda r: (
+    "rank <= 20 alike, least solid (session 11)": lambda r: (
         r["rank"] > EMOJI_RANK, r["solidity"] if r["rank"] <= EMOJI_RANK else 0.0, r["rank"], -r["best"]),
 }
 #: The sets the "other emoji" judge holds (left out of that run's references).
