@@ -25,7 +25,8 @@ of one reader) with their keys and instructions (a closed list of the sampled wo
 reader name a word's first outline more often than its second, as the library's order says?
 
 ``score`` counts, per reader, the shapes whose first guess is their word (named at once) and those
-with their word among the 3 guesses. An open answer names the word when the answer, or one of its
+with their word among the 3 guesses. A closed answer (``--closed``) must be the word itself (drop and
+raindrop are one class, as in the training captions). An open answer names the word when the answer, or one of its
 words, is the word or one of its :data:`SYNONYMS` (a plural folded: "cherries" is "cherry", "maple
 leaf" is "leaf", "airplane" is "plane"). The synonyms were written before any open answer was read
 (session 11) and stay as they are, so that a reading cannot be scored to taste.
@@ -121,13 +122,28 @@ def prompt(png: Path, n: int, open_reading: bool, words: list[str] | None = None
             + _ASK.format(n=n, source=" from the list", what="words"))
 
 
-def score(key: dict[str, str], answers: dict[str, list[str]]) -> tuple[int, int, list[str]]:
-    """(named first, named among the 3 guesses, the misses as "word->first guess", * where among the 3)."""
+#: Candidate words that name one object (the dataset's captions use both for one class).
+SAME_CLASS: dict[str, str] = {"drop": "raindrop"}
+
+
+def named_closed(word: str, answer: str) -> bool:
+    """True when the closed ``answer`` (a word of the list) is ``word``: the list's words are the
+    choices, so another word of it is never a synonym, but for :data:`SAME_CLASS`."""
+    def one(w: str) -> str:
+        return SAME_CLASS.get(w, w)
+
+    return one(answer.lower().strip()) == one(word)
+
+
+def score(key: dict[str, str], answers: dict[str, list[str]], closed: bool = False) -> tuple[int, int, list[str]]:
+    """(named first, named among the 3 guesses, the misses as "word->first guess", * where among the 3);
+    ``closed``: answers chosen from a list (:func:`named_closed`), else open ones (:func:`names`)."""
     first = among = 0
     misses = []
+    match = named_closed if closed else names
     for number, word in key.items():
         guesses = answers.get(number, [])
-        hit = [names(word, g) for g in guesses[:3]]
+        hit = [match(word, g) for g in guesses[:3]]
         first += bool(hit and hit[0])
         among += any(hit)
         if not (hit and hit[0]):
@@ -190,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     s = sub.add_parser("score", help="score readers' answers against the key")
     s.add_argument("key", type=Path)
     s.add_argument("answers", type=Path, nargs="+")
+    s.add_argument("--closed", action="store_true", help="the answers were chosen from a list: exact words only")
     lib = sub.add_parser("library", help="montages of the library's first and second outlines of validation words")
     lib.add_argument("--out-dir", type=Path, required=True)
     lib.add_argument("--words", type=int, default=100, help="words sampled (even)")
@@ -211,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             key = json.loads(args.key.read_text(encoding="utf-8"))
             for path in args.answers:
-                first, among, misses = score(key, json.loads(path.read_text(encoding="utf-8")))
+                first, among, misses = score(key, json.loads(path.read_text(encoding="utf-8")), args.closed)
                 print(f"{path}: named at once {first}/{len(key)} ({100 * first / len(key):.0f} %), among 3 guesses "
                       f"{among}/{len(key)} ({100 * among / len(key):.0f} %)\n  missed: {', '.join(misses) or 'none'}")
     except (OSError, ValueError, KeyError) as exc:
