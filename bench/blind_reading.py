@@ -89,9 +89,19 @@ def names(word: str, answer: str) -> bool:
     return text in accepted or bool(tokens & accepted)
 
 
+def write_numbered(rows: list[dict], png: Path) -> dict[str, str]:
+    """Draw ``rows`` (``paper_assess.py --json`` words) in order as a montage numbered 1..n at ``png``,
+    write its key (number -> word) beside it, ``.key.json``, and return the key."""
+    montage_png(rows, png, titles=[str(i + 1) for i in range(len(rows))])
+    key = {str(i + 1): row["word"] for i, row in enumerate(rows)}
+    write_atomic(png.with_suffix(".key.json"), (json.dumps(key, indent=0) + "\n").encode())
+    return key
+
+
 def make_montage(runs: list[Path], out: Path, seed: int, like: Path | None = None) -> dict[str, str]:
-    """Write the shuffled, numbered montage of ``runs``' formations to ``out``; returns the key.
-    ``like``: another montage's key: its words in its order instead (the same layout, other formations)."""
+    """Write the shuffled, numbered montage of ``runs``' formations to ``out`` and its key beside it;
+    returns the key. ``like``: another montage's key: its words in its order instead (the same
+    layout, other formations)."""
     rows = [row for run in runs for row in json.loads(run.read_text(encoding="utf-8"))["words"]]
     if like is not None:
         by_word = {row["word"]: row for row in rows}
@@ -102,8 +112,7 @@ def make_montage(runs: list[Path], out: Path, seed: int, like: Path | None = Non
     else:
         order = np.random.default_rng(seed).permutation(len(rows))
         shuffled = [rows[i] for i in order]
-    montage_png(shuffled, out, titles=[str(i + 1) for i in range(len(rows))])
-    return {str(i + 1): row["word"] for i, row in enumerate(shuffled)}
+    return write_numbered(shuffled, out)
 
 
 def prompt(png: Path, n: int, open_reading: bool, words: list[str] | None = None) -> str:
@@ -153,40 +162,35 @@ def score(key: dict[str, str], answers: dict[str, list[str]], closed: bool = Fal
 
 def library_montages(out_dir: Path, n_words: int, seed: int) -> list[Path]:
     """Write the ``library`` montages, keys and instructions into ``out_dir``; returns the montages."""
+    from collections import Counter
+
     from planner.colours import COLOURS
-    from planner.library import library_formations, load_library
+    from planner.library import load_library, word_formations
     from planner.scorers import create_scorer
     from planner.shape import pick_colour
     from planner.training.build import cached_dataset
     from planner.training.icons import EMOJI_SETS, default_cache_dir
 
-    points, _ = library_formations(30, ordered=True)
-    _, words = load_library()
-    first: dict[str, int] = {}
-    second: dict[str, int] = {}
-    for i, w in enumerate(words):
-        (first if w not in first else second).setdefault(w, i)
+    outlines = Counter(load_library()[1])
     ds = cached_dataset(default_cache_dir())
     objects = {ds.words[i] for i in ds.indices("train") if ds.sets[i] in EMOJI_SETS}
     tested = set(candidates(list(PAPER_WORDS)))
-    pool = sorted(w for w in second if w not in tested and w in objects)
+    pool = sorted(w for w, k in outlines.items() if k >= 2 and w not in tested and w in objects)
     if n_words > len(pool) or n_words % 2:
         raise ValueError(f"--words must be even and at most {len(pool)}")
     chosen = sorted(np.random.default_rng(seed).choice(pool, n_words, replace=False).tolist())
     scorer = create_scorer("embedded", device="cpu")
     colours = {w: COLOURS[pick_colour(scorer, w)] for w in chosen}
+    formations = {w: word_formations(w, 30)[0] for w in chosen}  # the word's outlines, first first
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for which, index in (("first", first), ("second", second)):
+    for k, which in enumerate(("first", "second")):
         for half in (0, 1):
             group = chosen[half * n_words // 2:(half + 1) * n_words // 2]
-            rows = [{"word": w, "points": points[index[w]].tolist(), "colour_rgb": list(colours[w])} for w in group]
-            order = np.random.default_rng(100 + half + (10 if which == "second" else 0)).permutation(len(rows))
-            rows = [rows[i] for i in order]
+            rows = [{"word": w, "points": formations[w][k].tolist(), "colour_rgb": list(colours[w])} for w in group]
+            order = np.random.default_rng(100 + half + 10 * k).permutation(len(rows))
             png = out_dir / f"{which}{half}.png"
-            montage_png(rows, png, titles=[str(i + 1) for i in range(len(rows))])
-            key = {str(i + 1): r["word"] for i, r in enumerate(rows)}
-            write_atomic(png.with_suffix(".key.json"), (json.dumps(key, indent=0) + "\n").encode())
+            write_numbered([rows[i] for i in order], png)
             write_atomic(png.with_suffix(".prompt.txt"), (prompt(png, len(rows), False, chosen) + "\n").encode())
             written.append(png)
     return written
@@ -219,9 +223,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.cmd == "montage":
             key = make_montage(args.runs, args.out, args.seed, args.like)
-            key_path = args.out.with_suffix(".key.json")
-            write_atomic(key_path, (json.dumps(key, indent=0) + "\n").encode())
-            print(f"montage: {args.out} ({len(key)} shapes), key: {key_path}")
+            print(f"montage: {args.out} ({len(key)} shapes), key: {args.out.with_suffix('.key.json')}")
         elif args.cmd == "prompt":
             key = json.loads(args.montage.with_suffix(".key.json").read_text(encoding="utf-8"))
             print(prompt(args.montage, len(key), args.open))

@@ -130,12 +130,12 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         ordered = simple_formation(outline, JUDGE_DRONES)
         a = Polygon(outline).buffer(0)
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
-        drawn = Polygon(formation if ordered is None else ordered).buffer(0)
+        shown = formation if ordered is None else ordered  # what the drones fly
+        drawn = Polygon(shown).buffer(0)
         rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
                      "solidity": drawn.area / max(drawn.convex_hull.area, 1e-12),
                      "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
-                     "mean": mean, "closed": closed,
-                     "kept": kept, "formation": formation if ordered is None else ordered})
+                     "mean": mean, "closed": closed, "kept": kept, "formation": shown})
     for r, clip in zip(rows, scorer_ranks(scorer, word, [r["formation"] for r in rows], judge.words), strict=True):
         r["clip"] = int(clip)
     return rows
