@@ -7,7 +7,6 @@ import numpy as np
 from planner.render import Canvas, render_formation, render_formations
 from planner.search import SearchOutcome
 from planner.shape import ShapeResult
-from shows.plots import figure_png
 
 FIG_PX = 160
 
@@ -34,32 +33,64 @@ def pool_mosaic(outcome: SearchOutcome, rgb: tuple[int, int, int], tiles: int = 
     return mosaic
 
 
-def shape_row_png(result: ShapeResult, outcome: SearchOutcome) -> bytes:
-    """The PNG bytes of the row for one word."""
-    import matplotlib
+#: the row's layout in pixels: the gap around a panel, the height of a panel's title and the row's
+TILE_GAP, TITLE_PX, HEADER_PX = 12, 18, 24
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def row_font(size: int):
+    """DejaVu Sans at ``size`` px (matplotlib's copy, found without importing matplotlib), else
+    Pillow's built-in font; either draws the row's quotes and arrow."""
+    import importlib.util
+    from pathlib import Path
+
+    from PIL import ImageFont
+
+    spec = importlib.util.find_spec("matplotlib")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        path = Path(folder) / "mpl-data" / "fonts" / "ttf" / "DejaVuSans.ttf"
+        if path.is_file():
+            return ImageFont.truetype(str(path), size)
+    return ImageFont.load_default(size)
+
+
+def drones_panel(result: ShapeResult) -> np.ndarray:
+    """(FIG_PX, FIG_PX, 3) uint8: the final drones as dots in their colour, on the grey contour."""
+    from PIL import Image, ImageDraw
+
+    img = Image.new("RGB", (FIG_PX, FIG_PX), (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    px = [tuple(p) for p in Canvas(FIG_PX).to_pixels(result.points).tolist()]
+    draw.line([*px, px[0]], fill=(204, 204, 204), width=1)
+    r = 2.6
+    for x, y in px:
+        draw.ellipse([x - r, y - r, x + r, y + r], fill=tuple(result.colour_rgb), outline=(0, 0, 0))
+    return np.asarray(img)
+
+
+def shape_row_png(result: ShapeResult, outcome: SearchOutcome) -> bytes:
+    """The PNG bytes of the row for one word: pool, best at the shown iterations, final drones."""
+    import io
+
+    from PIL import Image, ImageDraw
 
     its = shown_iterations(len(outcome.history))
-    fig, axes = plt.subplots(1, 2 + len(its), figsize=(2.4 * (2 + len(its)), 2.9), dpi=100)
-    axes[0].imshow(pool_mosaic(outcome, result.colour_rgb))
-    axes[0].set_title("initialisation pool", fontsize=9)
-    for ax, it in zip(axes[1:], its, strict=False):
+    panels = [(pool_mosaic(outcome, result.colour_rgb), "initialisation pool")]
+    for it in its:
         rec = outcome.history[it - 1]
-        ax.imshow(render_formation(rec.best_points, rec.best_alpha, result.colour_rgb, FIG_PX, one_polygon=True))
-        ax.set_title(f"it = {it}   CS {rec.best:.3f}", fontsize=9)
-    ax = axes[-1]
-    canvas = Canvas(FIG_PX)
-    ring = canvas.to_pixels(np.vstack([result.points, result.points[:1]]))
-    ax.imshow(np.full((FIG_PX, FIG_PX, 3), 255, dtype=np.uint8))
-    ax.plot(ring[:, 0], ring[:, 1], "-", color="0.8", lw=1)
-    px = canvas.to_pixels(result.points)
-    ax.scatter(px[:, 0], px[:, 1], s=14, color=np.array(result.colour_rgb) / 255, edgecolors="k", linewidths=0.4)
-    ax.set_title(f"{len(result.points)} drones", fontsize=9)
-    for ax in axes:
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.suptitle(f"“{result.word}” → “{result.prompt}”  ({result.scorer})", fontsize=10)
-    fig.tight_layout()
-    return figure_png(fig)
+        img = render_formation(rec.best_points, rec.best_alpha, result.colour_rgb, FIG_PX, one_polygon=True)
+        panels.append((img, f"it = {it}   CS {rec.best:.3f}"))
+    panels.append((drones_panel(result), f"{len(result.points)} drones"))
+    cell = FIG_PX + 2 * TILE_GAP
+    row = Image.new("RGB", (cell * len(panels), HEADER_PX + TITLE_PX + cell), (255, 255, 255))
+    draw = ImageDraw.Draw(row)
+    small, big = row_font(12), row_font(14)
+    for k, (img, title) in enumerate(panels):
+        x, y = k * cell + TILE_GAP, HEADER_PX + TITLE_PX
+        row.paste(Image.fromarray(img), (x, y))
+        draw.rectangle([x - 1, y - 1, x + FIG_PX, y + FIG_PX], outline=(0, 0, 0))
+        draw.text((x + FIG_PX / 2, y - 4), title, fill=(0, 0, 0), font=small, anchor="ms")
+    heading = f"“{result.word}” → “{result.prompt}”  ({result.scorer})"
+    draw.text((row.width / 2, HEADER_PX - 4), heading, fill=(0, 0, 0), font=big, anchor="ms")
+    buf = io.BytesIO()
+    row.save(buf, format="PNG")
+    return buf.getvalue()

@@ -283,6 +283,27 @@ def _torch():
     return torch
 
 
+def fold_batch_norms(tower: Any) -> Any:
+    """The image tower (in eval mode) with every BatchNorm folded into the convolution it follows.
+
+    A scorer only ever runs the model for inference, where a BatchNorm is a fixed per-channel scale
+    and shift: folding it into the convolution's weights saves a pass over each activation (the
+    embedded ResNet encodes about 1.45 times as many images a second; docs/scorer.md, "Session 12").
+    The embeddings move by float rounding only (about 1e-6 in cosine). torch.fx finds the pairs
+    from the traced graph, so a convolution is folded only where its output feeds that BatchNorm
+    alone. A tower without BatchNorms (a ViT) is returned as it is; one torch.fx cannot trace too.
+    """
+    torch = _torch()
+    if tower.training or not any(isinstance(m, torch.nn.BatchNorm2d) for m in tower.modules()):
+        return tower
+    from torch.fx.experimental.optimization import fuse
+
+    try:
+        return fuse(tower)
+    except Exception:  # noqa: BLE001 - torch.fx raises many kinds on code it cannot trace; keep the tower as it is
+        return tower
+
+
 def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None) -> Scorer:
     """Build a :class:`Scorer` through ``open_clip.create_model_and_transforms`` (the one loading path)."""
     from planner.torchcompat import import_open_clip
@@ -302,6 +323,7 @@ def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None)
     mean, std = _normalisation(preprocess)
     size = model.visual.image_size
     size = int(size[0] if isinstance(size, (tuple, list)) else size)
+    model.visual = fold_batch_norms(model.visual)
     scorer = Scorer(
         id=spec_id,
         model=model,

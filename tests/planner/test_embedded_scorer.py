@@ -80,3 +80,21 @@ def test_fingerprint_pins_the_shipped_weights() -> None:
     fp = scorer_fingerprint("embedded")
     assert fp.startswith("embedded#") and len(fp) > len("embedded#")
     assert scorer_fingerprint(f"embedded:{DEFAULT_MODEL}").split("#")[1] == fp.split("#")[1]
+
+
+def test_its_batch_norms_are_folded_and_the_embeddings_kept(scorer) -> None:
+    """The scorer runs the image tower with each BatchNorm folded into its convolution; the embeddings
+    are the trained tower's (open_clip's own model, unfolded) to float rounding."""
+    import torch
+
+    from planner.torchcompat import import_open_clip
+
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in scorer.model.visual.modules())
+    model, _, _ = import_open_clip().create_model_and_transforms(DEFAULT_MODEL, pretrained=str(weights_path(DEFAULT_MODEL)))
+    model.eval()
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in model.visual.modules()) >= 10
+    x = torch.from_numpy(np.random.default_rng(2).normal(size=(32, 3, scorer.image_size, scorer.image_size)).astype(np.float32))
+    with torch.inference_mode():
+        want = torch.nn.functional.normalize(model.encode_image(x), dim=-1)
+        got = torch.nn.functional.normalize(scorer.model.encode_image(x), dim=-1)
+    assert float((want * got).sum(dim=-1).min()) > 1 - 1e-5

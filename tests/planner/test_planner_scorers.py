@@ -203,3 +203,16 @@ def test_a_download_failure_is_told_by_its_cause_type() -> None:
     assert _network_failure(wrapped(ConnectionError("offline")))
     assert not _network_failure(wrapped(KeyError("visual.proj")))
     assert not _network_failure(RuntimeError("download offline"))  # the words alone say nothing
+
+
+def test_a_tower_without_batch_norms_or_in_training_is_not_folded(tiny) -> None:
+    """fold_batch_norms leaves a ViT (no BatchNorm) and a tower being trained as they are."""
+    import torch
+
+    from planner.scorers import fold_batch_norms
+
+    assert fold_batch_norms(tiny.model.visual) is tiny.model.visual
+    conv_bn = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 3), torch.nn.BatchNorm2d(4)).train()
+    assert fold_batch_norms(conv_bn) is conv_bn
+    folded = fold_batch_norms(conv_bn.eval())
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
