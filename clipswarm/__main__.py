@@ -1,7 +1,5 @@
 from __future__ import annotations
 
-import sys
+from clipswarm.cli import run
 
-from clipswarm.cli import main
-
-sys.exit(main())
+run()

@@ -8,6 +8,7 @@ with one line on stderr naming the flag, field or file.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 from collections.abc import Sequence
@@ -49,3 +50,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(entry(rest))
     except SystemExit as exc:  # argparse: --help (0) or a bad flag (2, one line already printed)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+
+
+def run() -> None:
+    """The console script (and ``python -m clipswarm``): :func:`main`, then exit with its code.
+
+    Before the interpreter shuts down, the objects it holds are put out of the cyclic garbage
+    collector's reach (``gc.freeze``). Its collections at shutdown walked every object that torch,
+    torchvision and open_clip create at import and freed nothing the process's exit would not: 1.5-1.8 s
+    of a ``clipswarm shape``'s 15 s on the 2 cores (docs/scorer.md, "Session 12"). Reference counting still
+    releases everything else at exit and atexit handlers still run; every file is written and closed
+    (atomically) before :func:`main` returns.
+    """
+    code = main()
+    sys.stdout.flush()
+    gc.freeze()
+    sys.exit(code)
