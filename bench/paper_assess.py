@@ -84,6 +84,31 @@ def montage_png(rows: list[dict], path: Path, cols: int = 10, px: int = 96, titl
     write_atomic(path, figure_png(fig))
 
 
+def keeping_corners(result, outcome, m: int):
+    """``result`` with an ordered formation's final drones kept on its corners (bench/keep_corners.py)."""
+    import dataclasses
+
+    from keep_corners import resample_keeping_corners
+
+    from planner.alpha import ORDERED, contour_ring
+
+    if outcome.alpha != ORDERED:
+        return result
+    return dataclasses.replace(result, points=resample_keeping_corners(contour_ring(outcome.points, outcome.alpha), m))
+
+
+def flown_iou(outcome, points: np.ndarray, size: int) -> float:
+    """How much of the scored shape the drones fly: the normalised-mask IoU (position and size taken
+    out, as the trust region and the judge compare) of the best formation's contour, the one CLIP
+    scored, with the polygon through the final drones."""
+    from planner.alpha import contour_ring
+    from planner.render import normalised_mask
+
+    scored = normalised_mask(contour_ring(outcome.points, outcome.alpha), size).astype(bool)
+    flown = normalised_mask(points, size).astype(bool)
+    return float((scored & flown).sum() / max(1, (scored | flown).sum()))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scorer", default="embedded")
@@ -98,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--min-gap", type=float, default=SearchConfig.min_gap, help="legibility guard (0: the paper's plain similarity)")
     ap.add_argument("--library", type=int, default=SearchConfig.library, help="1: the shape library joins F^0 (0: the paper's 5 shapes only)")
     ap.add_argument("--trust-iou", type=float, default=SearchConfig.trust_iou, help="trust region around the anchor outline (0: free search)")
+    ap.add_argument("--keep-corners", action="store_true",
+                    help="session 12's try (bench/keep_corners.py): an ordered formation's final drones kept on its corners")
     ap.add_argument("--montage", type=Path, default=None, help="write a montage PNG of the final formations")
     ap.add_argument("--json", type=Path, default=None, help="write every figure as JSON")
     args = ap.parse_args(argv)
@@ -124,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         t = time.perf_counter()
         result, outcome = search_shape_outcome(word, scorer, cfg, args.seed)
         dt = time.perf_counter() - t
+        if args.keep_corners:
+            result = keeping_corners(result, outcome, cfg.drones)
         search_s += dt
         evals += outcome.evaluations
         best = [r.best for r in outcome.history]
@@ -131,10 +160,14 @@ def main(argv: list[str] | None = None) -> int:
         base = baseline_score(scorer, result.prompt, result.colour_rgb, cfg.drones)
         rows.append({"word": result.word, "colour": result.colour, "colour_rgb": list(COLOURS[result.colour]),
                      "best": best, "p_w": p_w, "baseline_5_shapes": base, "seconds": dt,
-                     "points": result.points.tolist(), "prompt": result.prompt, "anchor": result.anchor})
+                     "points": result.points.tolist(), "prompt": result.prompt, "anchor": result.anchor,
+                     "flown_iou": flown_iou(outcome, result.points, scorer.image_size)})
         print(f"{word:<12}{result.colour:<9}{best[0]:7.3f}{best[mid - 1]:7.3f}{best[-1]:7.3f}{100 * p_w:8.2f}{base:9.3f}{dt:8.1f}", flush=True)
     # P_w is a ratio to the first iteration's best: undefined where a penalty (legibility guard, trust
     # region) pushes that best to zero or below, so those words are left out of the AoI and counted
+    flown = np.array([r["flown_iou"] for r in rows])
+    print(f"flown contour against the scored one (normalised-mask IoU): median {np.median(flown):.3f}, "
+          f"lowest {flown.min():.3f}, below 0.95 for {int((flown < 0.95).sum())} of {len(flown)} words")
     defined = [r["p_w"] for r in rows if r["best"][0] > 0]
     aoi = float(np.mean(defined)) if defined else float("nan")
     rate = evals / search_s

@@ -288,8 +288,9 @@ def fold_batch_norms(tower: Any) -> Any:
 
     A scorer only ever runs the model for inference, where a BatchNorm is a fixed per-channel scale
     and shift: folding it into the convolution's weights saves a pass over each activation (the
-    embedded ResNet encodes about 1.45 times as many images a second; docs/scorer.md, "Session 12").
-    The embeddings move by float rounding only (about 1e-6 in cosine). torch.fx finds the pairs
+    embedded ResNet encodes 1.1-1.2 times as many images a second on the encoder threads, 1.2-1.5
+    on one; docs/scorer.md, "Session 12"). The embeddings move by float rounding only (cosine
+    within 3e-7, and the same formations at the paper's budget). torch.fx finds the pairs
     from the traced graph, so a convolution is folded only where its output feeds that BatchNorm
     alone. A tower without BatchNorms (a ViT) is returned as it is; one torch.fx cannot trace too.
     """
