@@ -103,10 +103,10 @@ def flown_iou(outcome, points: np.ndarray, size: int) -> float:
     scored, with the polygon through the final drones."""
     from planner.alpha import contour_ring
     from planner.render import normalised_mask
+    from planner.shape import mask_iou
 
-    scored = normalised_mask(contour_ring(outcome.points, outcome.alpha), size).astype(bool)
-    flown = normalised_mask(points, size).astype(bool)
-    return float((scored & flown).sum() / max(1, (scored | flown).sum()))
+    scored = normalised_mask(contour_ring(outcome.points, outcome.alpha), size).reshape(-1)
+    return float(mask_iou(normalised_mask(points, size).reshape(1, -1), scored)[0])
 
 
 def main(argv: list[str] | None = None) -> int:

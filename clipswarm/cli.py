@@ -63,6 +63,5 @@ def run() -> None:
     (atomically) before :func:`main` returns.
     """
     code = main()
-    sys.stdout.flush()
     gc.freeze()
     sys.exit(code)

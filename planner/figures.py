@@ -33,7 +33,7 @@ def pool_mosaic(outcome: SearchOutcome, rgb: tuple[int, int, int], tiles: int = 
     return mosaic
 
 
-#: the row's layout in pixels: the gap around a panel, the height of a panel's title and the row's
+#: the row's layout in pixels: the gap around a panel, the height of a panel's title and of the row's heading
 TILE_GAP, TITLE_PX, HEADER_PX = 12, 18, 24
 
 
