@@ -329,6 +329,13 @@ class Fleet:
         if w.done or w.dead:
             return
         w.process.join(0.5)
+        try:  # what it sent before it exited is still in the pipe: a worker that finished said so there
+            while w.conn.poll():
+                self._handle(w, w.conn.recv())
+        except (EOFError, OSError):
+            pass
+        if w.done:
+            return
         if self.stop_evt.is_set() and w.process.exitcode == 0:
             w.done = True
             return
