@@ -28,12 +28,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from library_ranking import JUDGE_SETS, _rank  # noqa: E402
-from wordsets import HELDOUT_WORDS  # noqa: E402
+from library_ranking import _rank, left_out, validation_judges  # noqa: E402
 
 from planner.contour import resample_closed  # noqa: E402
 from planner.library import normalise_outline  # noqa: E402
-from planner.training.dataset import PAPER_WORDS  # noqa: E402
 from planner.training.icons import EMOJI_SETS, design_family  # noqa: E402
 from planner.training.judge import SilhouetteJudge  # noqa: E402
 from planner.training.library import (  # noqa: E402
@@ -42,7 +40,6 @@ from planner.training.library import (  # noqa: E402
     JUDGE_DRONES,
     own_drawings,
     recognisability,
-    references,
     typical,
 )
 
@@ -142,12 +139,9 @@ def compare(
     shipped = RULES["shipped: emoji if rank <= 20 first, rank, IoU"]
     for w in words:
         rows = candidates(refs, judge, eref_judge, erefs, w)
-        exclude = None
-        if vsets is not None:
-            first, families = vjudge.first_index(w), {r["family"] for r in rows}
-            exclude = [first + j for j, s in enumerate(vsets[w]) if design_family(s) in families]
-            if len(exclude) == len(vsets[w]):
-                continue
+        judgeable, exclude = left_out(vjudge, vsets, w, {r["family"] for r in rows})
+        if not judgeable:
+            continue
         vranks = [_rank(vjudge, r["formation"], w, exclude) for r in rows]
         for name, key in RULES.items():
             order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
@@ -174,35 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     ds = cached_dataset(args.cache)
     extra = library_set_silhouettes(args.cache, set(ds.vocabulary("train")))
-    tested = set(PAPER_WORDS) | set(HELDOUT_WORDS)
-    refs = references(ds, extra)
-    val: dict[str, list[np.ndarray]] = {}
-    vsets: dict[str, list[str]] = {}
-    for i in ds.indices("val"):
-        val.setdefault(ds.words[i], []).append(ds.rings[i])
-        vsets.setdefault(ds.words[i], []).append(ds.sets[i])
-    compare(
-        refs,
-        SilhouetteJudge(val),
-        [w for w in sorted(val) if w in refs and w not in tested],
-        "val split (only drawings by families that drew none of the word's candidates)",
-        vsets,
-    )
-    judged: dict[str, list[np.ndarray]] = {}
-    for i in ds.indices("train"):
-        if ds.sets[i] in JUDGE_SETS:
-            judged.setdefault(ds.words[i], []).append(ds.rings[i])
-    for set_name, word, ring, _ in extra:
-        if set_name in JUDGE_SETS:
-            judged.setdefault(word, []).append(ring)
-    alone = references(ds, [], leave_out=JUDGE_SETS)
-    words = [w for w in sorted(judged) if w not in tested and len(alone.get(w, [])) >= 2]
-    compare(
-        references(ds, extra, leave_out=JUDGE_SETS),
-        SilhouetteJudge(judged),
-        words,
-        "other emoji (twemoji, noto, noto-v1 left out of the references)",
-    )
+    for refs, vjudge, words, label, vsets in validation_judges(ds, extra):
+        compare(refs, vjudge, words, label, vsets)
     return 0
 
 

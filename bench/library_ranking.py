@@ -141,6 +141,50 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
     return rows
 
 
+def left_out(vjudge: SilhouetteJudge, vsets: dict[str, list[str]] | None, word: str,
+             families: set[str]) -> tuple[bool, list[int] | None]:
+    """Whether ``word`` can be judged by ``vjudge`` and which of its drawings to leave out: with
+    ``vsets`` (the sets of the judge's drawings of each word), those by any of ``families``; a word
+    with none left cannot be judged. Without ``vsets``, every drawing judges."""
+    if vsets is None:
+        return True, None
+    first = vjudge.first_index(word)
+    exclude = [first + j for j, s in enumerate(vsets[word]) if design_family(s) in families]
+    return len(exclude) < len(vsets[word]), exclude
+
+
+def validation_judges(ds, extra: list, library_sets: bool = True) -> list[tuple]:
+    """The two validation judges, as ``(refs, judge, words, label, vsets)``: the builder's references
+    (with the library-only ``extra`` sets unless not ``library_sets``), the judge, the words it
+    judges (neither paper nor held-out words), a label and the judge's sets per word (``None``: the
+    judge's drawings need no leaving out)."""
+    tested = set(PAPER_WORDS) | set(HELDOUT_WORDS)
+    added = extra if library_sets else []
+    refs = references(ds, added)
+    val: dict[str, list[np.ndarray]] = {}
+    vsets: dict[str, list[str]] = {}
+    for i in ds.indices("val"):
+        val.setdefault(ds.words[i], []).append(ds.rings[i])
+        vsets.setdefault(ds.words[i], []).append(ds.sets[i])
+    first = (refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested],
+             "val split (only drawings by families that drew none of the word's candidates)", vsets)
+
+    # other designers' emoji: the judge's sets leave the references (noto-v1 is always read for the judge)
+    judged: dict[str, list[np.ndarray]] = {}
+    for i in ds.indices("train"):
+        if ds.sets[i] in JUDGE_SETS:
+            judged.setdefault(ds.words[i], []).append(ds.rings[i])
+    for set_name, word, ring, _ in extra:
+        if set_name in JUDGE_SETS:
+            judged.setdefault(word, []).append(ring)
+    # the same words with or without the library sets: those the training sets alone give two references
+    alone = references(ds, [], leave_out=JUDGE_SETS)
+    words = [w for w in sorted(judged) if w not in tested and len(alone.get(w, [])) >= 2]
+    second = (references(ds, added, leave_out=JUDGE_SETS), SilhouetteJudge(judged), words,
+              "other emoji (twemoji, noto, noto-v1 left out of the references)", None)
+    return [first, second]
+
+
 def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJudge, words: list[str], label: str,
             scorer, vsets: dict[str, list[str]] | None = None) -> None:
     """Print each rule's figures for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets``:
@@ -153,12 +197,9 @@ def compare(refs: dict[str, list[tuple[str, np.ndarray]]], vjudge: SilhouetteJud
     judged = 0
     for w in words:
         rows = describe(refs, judge, w, scorer)
-        exclude = None
-        if vsets is not None:
-            first, families = vjudge.first_index(w), {r["family"] for r in rows}
-            exclude = [first + j for j, s in enumerate(vsets[w]) if design_family(s) in families]
-            if len(exclude) == len(vsets[w]):
-                continue
+        judgeable, exclude = left_out(vjudge, vsets, w, {r["family"] for r in rows})
+        if not judgeable:
+            continue
         judged += 1
         vranks = [_rank(vjudge, r["formation"], w, exclude) for r in rows]
         for name, key in RULES.items():
@@ -189,33 +230,9 @@ def main(argv: list[str] | None = None) -> int:
 
     scorer = create_scorer(args.scorer, device="cpu")
     ds = cached_dataset(args.cache)
-    vocab = set(ds.vocabulary("train"))
-    extra = library_set_silhouettes(args.cache, vocab)  # noto-v1 joins the "other emoji" judge either way
-    tested = set(PAPER_WORDS) | set(HELDOUT_WORDS)
-
-    refs = references(ds, [] if args.no_library_sets else extra)
-    val: dict[str, list[np.ndarray]] = {}
-    vsets: dict[str, list[str]] = {}
-    for i in ds.indices("val"):
-        val.setdefault(ds.words[i], []).append(ds.rings[i])
-        vsets.setdefault(ds.words[i], []).append(ds.sets[i])
-    compare(refs, SilhouetteJudge(val), [w for w in sorted(val) if w in refs and w not in tested],
-            "val split (only drawings by families that drew none of the word's candidates)", scorer, vsets)
-
-    # other designers' emoji: the judge's sets leave the references (noto-v1 is always read for the judge)
-    judged: dict[str, list[np.ndarray]] = {}
-    for i in ds.indices("train"):
-        if ds.sets[i] in JUDGE_SETS:
-            judged.setdefault(ds.words[i], []).append(ds.rings[i])
-    for set_name, word, ring, _ in extra:
-        if set_name in JUDGE_SETS:
-            judged.setdefault(word, []).append(ring)
-    rest = references(ds, [] if args.no_library_sets else extra, leave_out=JUDGE_SETS)
-    # the same words with or without the library sets: those the training sets alone give two references
-    alone = references(ds, [], leave_out=JUDGE_SETS)
-    words = [w for w in sorted(judged) if w not in tested and len(alone.get(w, [])) >= 2]
-    compare(rest, SilhouetteJudge(judged), words, "other emoji (twemoji, noto, noto-v1 left out of the references)",
-            scorer)
+    extra = library_set_silhouettes(args.cache, set(ds.vocabulary("train")))  # noto-v1 judges either way
+    for refs, vjudge, words, label, vsets in validation_judges(ds, extra, not args.no_library_sets):
+        compare(refs, vjudge, words, label, scorer, vsets)
     return 0
 
 
