@@ -28,29 +28,23 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from library_ranking import _rank, left_out, validation_judges  # noqa: E402
+from library_ranking import RULES as RANKING_RULES  # noqa: E402
+from library_ranking import SHIPPED, _rank, builder_candidates, left_out, validation_judges  # noqa: E402
 
 from planner.contour import resample_closed  # noqa: E402
 from planner.library import normalise_outline  # noqa: E402
 from planner.training.icons import EMOJI_SETS, design_family  # noqa: E402
 from planner.training.judge import SilhouetteJudge  # noqa: E402
 from planner.training.library import (  # noqa: E402
-    CANDIDATES,
     EMOJI_RANK,
     JUDGE_DRONES,
-    own_drawings,
     recognisability,
-    typical,
 )
 
 LAMBDAS = (0.0, 0.5, 1.0)
 Row = dict
 RULES: dict[str, Callable[[Row], tuple]] = {
-    "shipped: emoji if rank <= 20 first, rank, IoU": lambda r: (
-        not (r["emoji"] and r["rank"] <= EMOJI_RANK),
-        r["rank"],
-        -r["best"],
-    ),
+    SHIPPED: RANKING_RULES[SHIPPED],
     "emoji refs: emoji if rank <= 20 first, rank, IoU": lambda r: (
         not (r["emoji"] and r["erank"] <= EMOJI_RANK),
         r["erank"],
@@ -84,14 +78,9 @@ def stretched(outline: np.ndarray, target: float, share: float) -> np.ndarray:
 
 def candidates(refs, judge, eref_judge, erefs, word: str) -> list[Row]:
     """The builder's candidates of ``word`` with their ranks among all and among emoji references."""
-    sets = [s for s, _ in refs[word]]
-    rings = [r for _, r in refs[word]]
     rows = []
-    for k in typical(rings, CANDIDATES):
-        outline = normalise_outline(rings[k])
-        formation = resample_closed(outline, JUDGE_DRONES, start=0)
-        rank, best = recognisability(judge, formation, word, own_drawings(judge, refs, word, k))
-        family = design_family(sets[k])
+    for _, set_name, outline, formation, rank, best in builder_candidates(refs, judge, word):
+        family = design_family(set_name)
         erank, ebest = rank, best
         if word in erefs:
             first = eref_judge.first_index(word)
@@ -101,7 +90,7 @@ def candidates(refs, judge, eref_judge, erefs, word: str) -> list[Row]:
         others = [log_aspect(r) for s, r in refs[word] if design_family(s) != family]
         rows.append(
             {
-                "emoji": sets[k] in EMOJI_SETS,
+                "emoji": set_name in EMOJI_SETS,
                 "rank": rank,
                 "best": best,
                 "erank": erank,
@@ -136,7 +125,6 @@ def compare(
     firsts: dict[str, list[int]] = {n: [] for n in RULES}
     pairs: dict[str, list[int]] = {n: [] for n in RULES}
     aspect: dict[float, list[int]] = {s: [] for s in LAMBDAS}
-    shipped = RULES["shipped: emoji if rank <= 20 first, rank, IoU"]
     for w in words:
         rows = candidates(refs, judge, eref_judge, erefs, w)
         judgeable, exclude = left_out(vjudge, vsets, w, {r["family"] for r in rows})
@@ -147,7 +135,7 @@ def compare(
             order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
             firsts[name].append(vranks[order[0]])
             pairs[name].append(min(vranks[i] for i in order[:2]))
-        lead = min(rows, key=shipped)
+        lead = min(rows, key=RULES[SHIPPED])
         for share in LAMBDAS:
             outline = lead["outline"] if share == 0 else stretched(lead["outline"], lead["aspect"], share)
             aspect[share].append(_rank(vjudge, resample_closed(outline, JUDGE_DRONES, start=0), w, exclude))

@@ -63,8 +63,10 @@ from planner.training.library import (  # noqa: E402
 )
 
 Row = dict[str, float]
+#: the name of the shipped builder's order (planner.training.library.build_library) among the rules
+SHIPPED = "shipped: emoji if rank <= 20 first, rank, IoU"
 RULES: dict[str, Callable[[Row], tuple[float, ...]]] = {
-    "shipped: emoji if rank <= 20 first, rank, IoU": lambda r: (not (r["emoji"] and r["rank"] <= EMOJI_RANK),
+    SHIPPED: lambda r: (not (r["emoji"] and r["rank"] <= EMOJI_RANK),
                                                                  r["rank"], -r["best"]),
     "the same, icon left out (session 7)": lambda r: (not (r["emoji"] and r["rank1"] <= EMOJI_RANK),
                                                        r["rank1"], -r["best1"]),
@@ -111,17 +113,28 @@ def scorer_ranks(scorer, word: str, formations: list[np.ndarray], vocabulary: li
     return (sims > sims[:, [vocabulary.index(word)]]).sum(axis=1) + 1
 
 
-def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge, word: str, scorer) -> list[Row]:
-    """The builder's candidates of ``word`` with their features (``formation``: the 30 drones)."""
-    sets = [s for s, _ in refs[word]]
+def builder_candidates(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge,
+                       word: str) -> list[tuple[int, str, np.ndarray, np.ndarray, int, float]]:
+    """The shipped builder's candidates of ``word`` (planner.training.library.build_library), each as
+    ``(k, set, outline, formation, rank, best)``: its index among the word's references, its set, its
+    normalised outline, the 30 drones evenly on it, and the word's rank and best IoU for them among all
+    references with the candidate's own family of designers left out (what the builder sorts by)."""
     rings = [r for _, r in refs[word]]
-    all_masks = _masks(rings)
-    own0 = judge.first_index(word)
-    rows = []
+    out = []
     for k in typical(rings, CANDIDATES):
         outline = normalise_outline(rings[k])
         formation = resample_closed(outline, JUDGE_DRONES, start=0)
         rank, best = recognisability(judge, formation, word, own_drawings(judge, refs, word, k))
+        out.append((k, refs[word][k][0], outline, formation, rank, best))
+    return out
+
+
+def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJudge, word: str, scorer) -> list[Row]:
+    """The builder's candidates of ``word`` with their features (``formation``: the 30 drones)."""
+    all_masks = _masks([r for _, r in refs[word]])
+    own0 = judge.first_index(word)
+    rows = []
+    for k, set_name, outline, formation, rank, best in builder_candidates(refs, judge, word):
         rank1, best1 = recognisability(judge, formation, word, own0 + k)
         m = normalised_mask(outline)
         inter = all_masks @ m.reshape(-1)
@@ -132,9 +145,9 @@ def describe(refs: dict[str, list[tuple[str, np.ndarray]]], judge: SilhouetteJud
         kept = 0.0 if ordered is None else a.intersection(Polygon(ordered).buffer(0)).area / a.union(Polygon(ordered).buffer(0)).area
         shown = formation if ordered is None else ordered  # what the drones fly
         drawn = Polygon(shown).buffer(0)
-        rows.append({"emoji": sets[k] in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
+        rows.append({"emoji": set_name in EMOJI_SETS, "rank": rank, "best": best, "rank1": rank1, "best1": best1,
                      "solidity": drawn.area / max(drawn.convex_hull.area, 1e-12),
-                     "family": design_family(sets[k]), "trained": sets[k] not in LIBRARY_SETS,
+                     "family": design_family(set_name), "trained": set_name not in LIBRARY_SETS,
                      "mean": mean, "closed": closed, "kept": kept, "formation": shown})
     for r, clip in zip(rows, scorer_ranks(scorer, word, [r["formation"] for r in rows], judge.words), strict=True):
         r["clip"] = int(clip)
