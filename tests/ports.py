@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import socket
+
+#: Ports each pytest-xdist worker may count out of a fixed range (worker k starts at base + k * this).
+WORKER_SPAN = 1000
 
 
 def ports_free(base: int, count: int, kind: int = socket.SOCK_DGRAM) -> bool:
@@ -33,3 +37,15 @@ def free_udp_base(count: int = 1, also_tcp: bool = False) -> int:
                 not also_tcp or ports_free(base, count, socket.SOCK_STREAM)):
             return base
     raise RuntimeError("no free UDP ports")
+
+
+def worker_index() -> int:
+    """This pytest-xdist worker's number (``gw3`` -> 3), 0 when the tests run in one process."""
+    name = os.environ.get("PYTEST_XDIST_WORKER", "")
+    return int(name[2:]) if name.startswith("gw") and name[2:].isdigit() else 0
+
+
+def worker_base(base: int) -> int:
+    """The start of this worker's own range of ports counted up from ``base``: workers that count
+    ports from the same fixed number would pick the same free ones before either has bound them."""
+    return base + worker_index() * WORKER_SPAN

@@ -331,6 +331,7 @@ def _mangle(frame: bytes, flips: list[tuple[int, int]], field: str, value: int) 
     return bytes(b)
 
 
+@pytest.mark.xdist_group("signed-world")  # the fixture's state carries from the fuzz to the check after it
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(pick=st.integers(0, len(SIGNED) - 1),
        flips=st.lists(st.tuples(st.integers(0, 80), st.integers(0, 7)), min_size=0, max_size=3),
@@ -348,6 +349,7 @@ def test_fuzz_no_altered_signed_frame_changes_the_vehicle(signed_world, pick, fl
     assert 1 in world.vehicles
 
 
+@pytest.mark.xdist_group("signed-world")  # the fixture's state carries from the fuzz to the check after it
 def test_fuzzed_signed_vehicle_still_obeys_its_key_holder(signed_world):
     world, sock, port = signed_world
     c = world.endpoints[1].counters
@@ -392,6 +394,7 @@ def _link_state(link: Link) -> tuple:
             dict(link.mav.signing.stream_timestamps), link.mav.signing.timestamp)
 
 
+@pytest.mark.xdist_group("gcs-link")  # the fixture's state carries from the fuzz to the check after it
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(pick=st.integers(0, len(VEHICLE_SIGNED) - 1),
        flips=st.lists(st.tuples(st.integers(0, 80), st.integers(0, 7)), min_size=0, max_size=3),
@@ -408,6 +411,7 @@ def test_fuzz_gcs_link_ignores_forged_and_garbled_frames(gcs_link, pick, flips, 
     assert _link_state(link) == before
 
 
+@pytest.mark.xdist_group("gcs-link")  # the fixture's state carries from the fuzz to the check after it
 def test_fuzzed_gcs_link_still_takes_its_vehicle(gcs_link):
     link, vehicle, addr = gcs_link
     assert link.state.dropped > 200 and link.state.heartbeat_wall_s == float("-inf")

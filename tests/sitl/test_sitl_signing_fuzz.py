@@ -101,6 +101,7 @@ def _valid_frames() -> list[bytes]:
 VALID = _valid_frames()
 
 
+@pytest.mark.xdist_group("fuzz-world")  # the fixture's state carries from the fuzz to the check after it
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     garbage=st.lists(st.binary(min_size=0, max_size=300), min_size=1, max_size=4),
@@ -125,6 +126,7 @@ def test_fuzz_never_crashes_and_counts(fuzz_world, garbage, pick, flips, cut, un
     gcs.drain()
 
 
+@pytest.mark.xdist_group("fuzz-world")  # the fixture's state carries from the fuzz to the check after it
 def test_fuzzed_vehicle_still_flies_and_reports_the_garbage(fuzz_world):
     world, gcs = fuzz_world
     c = world.endpoints[1].counters
