@@ -1,4 +1,4 @@
-"""Two changes to the library's first outline, measured on words the tests never use (session 13).
+"""Changes to the library's first outline, measured on words the tests never use (sessions 13, 17).
 
     .venv/bin/python bench/library_probes.py [--cache DIR]
 
@@ -13,7 +13,11 @@ rank of the first outline under each variant:
   normalises the longer side only, so a drawing's proportions are part of what it matches;
 * ``emoji references``: candidates ranked, with their family left out as the builder does, among the
   word's *emoji* references only (the reserved judge's designers are emoji designers), alone or with
-  the shipped rank.
+  the shipped rank;
+* ``common competitors`` (session 17): the builder's rank counting as competitors only the words that
+  at least ``F`` families of designers drew (the reserved judge's candidates are common objects that
+  emoji designers draw; an obscure glyph word drawn by one designer is not a word a viewer would
+  name), the emoji rule read on the same rank.
 """
 
 from __future__ import annotations
@@ -38,10 +42,13 @@ from planner.training.judge import SilhouetteJudge  # noqa: E402
 from planner.training.library import (  # noqa: E402
     EMOJI_RANK,
     JUDGE_DRONES,
+    own_drawings,
     recognisability,
 )
 
 LAMBDAS = (0.0, 0.5, 1.0)
+#: the least number of families of designers that drew a competitor word, for the common-competitors rules
+FAMILIES = (2, 3, 4, 6)
 Row = dict
 RULES: dict[str, Callable[[Row], tuple]] = {
     SHIPPED: RANKING_RULES[SHIPPED],
@@ -61,6 +68,8 @@ RULES: dict[str, Callable[[Row], tuple]] = {
         r["rank"] * r["erank"],
         -r["best"],
     ),
+    **{f"common competitors: drawn by >= {f} families": (lambda r, f=f: (
+        not (r["emoji"] and r["crank"][f] <= EMOJI_RANK), r["crank"][f], -r["best"])) for f in FAMILIES},
 }
 
 
@@ -76,11 +85,15 @@ def stretched(outline: np.ndarray, target: float, share: float) -> np.ndarray:
     return normalise_outline(outline * np.array([np.exp(-d / 2), np.exp(d / 2)]))
 
 
-def candidates(refs, judge, eref_judge, erefs, word: str) -> list[Row]:
-    """The builder's candidates of ``word`` with their ranks among all and among emoji references."""
+def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) -> list[Row]:
+    """The builder's candidates of ``word`` with their ranks among all and among emoji references, and
+    among the words that ``families`` (by judge word) or more families of designers drew."""
     rows = []
-    for _, set_name, outline, formation, rank, best in builder_candidates(refs, judge, word):
+    at = judge.words.index(word)
+    for k, set_name, outline, formation, rank, best in builder_candidates(refs, judge, word):
         family = design_family(set_name)
+        scores = judge.word_scores(formation, exclude=own_drawings(judge, refs, word, k))
+        crank = {f: int(((scores > scores[at]) & (families >= f)).sum()) + 1 for f in FAMILIES}
         erank, ebest = rank, best
         if word in erefs:
             first = eref_judge.first_index(word)
@@ -96,6 +109,7 @@ def candidates(refs, judge, eref_judge, erefs, word: str) -> list[Row]:
                 "erank": erank,
                 "ebest": ebest,
                 "family": family,
+                "crank": crank,
                 "outline": outline,
                 "formation": formation,
                 "aspect": float(np.median(others)) if others else log_aspect(outline),
@@ -122,11 +136,12 @@ def compare(
     erefs = {w: [(s, r) for s, r in v if s in EMOJI_SETS] for w, v in refs.items()}
     erefs = {w: v for w, v in erefs.items() if v}
     eref_judge = SilhouetteJudge({w: [r for _, r in v] for w, v in erefs.items()})
+    families = np.array([len({design_family(s) for s, _ in refs[w]}) for w in judge.words])
     firsts: dict[str, list[int]] = {n: [] for n in RULES}
     pairs: dict[str, list[int]] = {n: [] for n in RULES}
     aspect: dict[float, list[int]] = {s: [] for s in LAMBDAS}
     for w in words:
-        rows = candidates(refs, judge, eref_judge, erefs, w)
+        rows = candidates(refs, judge, eref_judge, erefs, w, families)
         judgeable, exclude = left_out(vjudge, vsets, w, {r["family"] for r in rows})
         if not judgeable:
             continue
