@@ -1,6 +1,6 @@
 """Changes to the library's first outline, measured on words the tests never use (sessions 13, 17).
 
-    .venv/bin/python bench/library_probes.py [--cache DIR]
+    .venv/bin/python bench/library_probes.py [--cache DIR] [--climb STEPS [--climb-iou T]]
 
 The same two validation judges as ``bench/library_ranking.py`` (the fair val split, 130 words, and
 other designers' emoji, 246 words), the same builder references and candidates; no test word, no
@@ -17,7 +17,12 @@ rank of the first outline under each variant:
 * ``common competitors`` (session 17): the builder's rank counting as competitors only the words that
   at least ``F`` families of designers drew (the reserved judge's candidates are common objects that
   emoji designers draw; an obscure glyph word drawn by one designer is not a word a viewer would
-  name), the emoji rule read on the same rank.
+  name), the emoji rule read on the same rank;
+* ``climb`` (session 17, with ``--climb STEPS``; about 3 min per judge at 400): the shipped first
+  outline's 30 drones hill-climbed on the builder's own references (the outline's family of designers
+  left out): one drone moved at a time (a Gaussian step of 3 % of the span), kept when the polygon
+  stays simple, keeps a normalised-mask IoU of ``--climb-iou`` with the start, and widens the margin
+  of its word's best IoU over the best other word's (``--climb-against K``: the K-th best other's).
 """
 
 from __future__ import annotations
@@ -35,10 +40,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from library_ranking import RULES as RANKING_RULES  # noqa: E402
 from library_ranking import SHIPPED, _rank, builder_candidates, left_out, validation_judges  # noqa: E402
 
+from planner.alpha import is_simple_ring  # noqa: E402
 from planner.contour import resample_closed  # noqa: E402
 from planner.library import normalise_outline  # noqa: E402
 from planner.training.icons import EMOJI_SETS, design_family  # noqa: E402
-from planner.training.judge import SilhouetteJudge  # noqa: E402
+from planner.training.judge import SilhouetteJudge, normalised_mask  # noqa: E402
 from planner.training.library import (  # noqa: E402
     EMOJI_RANK,
     JUDGE_DRONES,
@@ -109,6 +115,7 @@ def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) 
                 "erank": erank,
                 "ebest": ebest,
                 "family": family,
+                "k": k,
                 "crank": crank,
                 "outline": outline,
                 "formation": formation,
@@ -116,6 +123,53 @@ def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) 
             }
         )
     return rows
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two boolean masks."""
+    return float((a & b).sum() / max((a | b).sum(), 1))
+
+
+def margin_score(judge: SilhouetteJudge, word: str, leave_out: list[int], against: int = 1
+                 ) -> Callable[[np.ndarray], float]:
+    """f(ring) = ``word``'s best IoU minus the ``against``-th best other word's (1: the best) among
+    ``judge``'s references (mirror images included) without those at ``leave_out``."""
+    keep = np.ones(len(judge._owner), dtype=bool)
+    keep[leave_out] = False
+    refs, area, owner = judge._masks[keep].astype(np.float32), judge._area[keep].astype(np.float32), judge._owner[keep]
+    at = judge.words.index(word)
+
+    def score(ring: np.ndarray) -> float:
+        m = np.stack([normalised_mask(ring, judge.size_px, mirror).reshape(-1) for mirror in (False, True)])
+        m = m.astype(np.float32)
+        inter = m @ refs.T
+        iou = (inter / np.maximum(area[None] + m.sum(axis=1)[:, None] - inter, 1.0)).max(axis=0)
+        best = np.zeros(len(judge.words), dtype=np.float32)
+        np.maximum.at(best, owner, iou)
+        own = float(best[at])
+        best[at] = 0.0
+        return own - float(np.partition(best, -against)[-against])
+
+    return score
+
+
+def climbed(formation: np.ndarray, score: Callable[[np.ndarray], float], rng: np.random.Generator, steps: int,
+            trust: float, step: float = 0.03) -> np.ndarray:
+    """``formation`` hill-climbed on ``score``: ``steps`` proposals, each one drone moved by a Gaussian
+    step (``step`` of the span), kept when the ring stays simple, keeps a normalised-mask IoU of
+    ``trust`` with the start and scores higher."""
+    start = normalised_mask(formation)
+    spread = float((formation.max(axis=0) - formation.min(axis=0)).max())
+    cur, best = np.asarray(formation, dtype=np.float64).copy(), score(formation)
+    for _ in range(steps):
+        prop = cur.copy()
+        prop[rng.integers(len(cur))] += rng.normal(0.0, step * spread, 2)
+        if not is_simple_ring(prop) or mask_iou(normalised_mask(prop), start) < trust:
+            continue
+        s = score(prop)
+        if s > best:
+            cur, best = prop, s
+    return cur
 
 
 def _line(name: str, firsts: list[int], pairs: list[int] | None = None) -> str:
@@ -128,10 +182,12 @@ def _line(name: str, firsts: list[int], pairs: list[int] | None = None) -> str:
 
 
 def compare(
-    refs, vjudge: SilhouetteJudge, words: list[str], label: str, vsets: dict[str, list[str]] | None = None
+    refs, vjudge: SilhouetteJudge, words: list[str], label: str, vsets: dict[str, list[str]] | None = None,
+    climb: int = 0, climb_iou: float = 0.90, climb_against: int = 1,
 ) -> None:
-    """Print both probes for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets`` as in
-    ``library_ranking.compare``: the judge's drawings by a candidate's family are left out)."""
+    """Print the probes for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets`` as in
+    ``library_ranking.compare``: the judge's drawings by a candidate's family are left out; ``climb``
+    proposals of the climb, none by default)."""
     judge = SilhouetteJudge({w: [r for _, r in v] for w, v in refs.items()})
     erefs = {w: [(s, r) for s, r in v if s in EMOJI_SETS] for w, v in refs.items()}
     erefs = {w: v for w, v in erefs.items() if v}
@@ -140,6 +196,8 @@ def compare(
     firsts: dict[str, list[int]] = {n: [] for n in RULES}
     pairs: dict[str, list[int]] = {n: [] for n in RULES}
     aspect: dict[float, list[int]] = {s: [] for s in LAMBDAS}
+    climbs: list[int] = []
+    rng = np.random.default_rng(0)
     for w in words:
         rows = candidates(refs, judge, eref_judge, erefs, w, families)
         judgeable, exclude = left_out(vjudge, vsets, w, {r["family"] for r in rows})
@@ -154,11 +212,16 @@ def compare(
         for share in LAMBDAS:
             outline = lead["outline"] if share == 0 else stretched(lead["outline"], lead["aspect"], share)
             aspect[share].append(_rank(vjudge, resample_closed(outline, JUDGE_DRONES, start=0), w, exclude))
+        if climb:
+            score = margin_score(judge, w, own_drawings(judge, refs, w, lead["k"]), climb_against)
+            climbs.append(_rank(vjudge, climbed(lead["formation"], score, rng, climb, climb_iou), w, exclude))
     print(f"\n{label}: {len(aspect[0.0])} words, judged among {len(vjudge.words)}")
     for share in LAMBDAS:
         print(_line(f"aspect, lambda {share}", aspect[share]))
     for name in RULES:
         print(_line(name, firsts[name], pairs[name]))
+    if climb:
+        print(_line(f"climb, {climb} steps, IoU >= {climb_iou}, against no. {climb_against}", climbs))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -168,11 +231,15 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", type=Path, default=default_cache_dir(), help="the training cache (dataset)")
+    ap.add_argument("--climb", type=int, default=0, metavar="STEPS", help="also the climb, STEPS proposals a word")
+    ap.add_argument("--climb-iou", type=float, default=0.90, help="the climb's least IoU with the start (default 0.90)")
+    ap.add_argument("--climb-against", type=int, default=1, metavar="K",
+                    help="the climb widens the margin over the K-th best other word (default 1)")
     args = ap.parse_args(argv)
     ds = cached_dataset(args.cache)
     extra = library_set_silhouettes(args.cache, set(ds.vocabulary("train")))
     for refs, vjudge, words, label, vsets in validation_judges(ds, extra):
-        compare(refs, vjudge, words, label, vsets)
+        compare(refs, vjudge, words, label, vsets, args.climb, args.climb_iou, args.climb_against)
     return 0
 
 
