@@ -19,9 +19,11 @@ free_port = free_udp_base  # the name the SITL tests import
 class _Writer:
     def __init__(self, sock: socket.socket, addr: tuple[str, int]) -> None:
         self.sock, self.addr = sock, addr
+        self.sent_to: set[tuple[str, int]] = set()  # every vehicle address written to
 
     def write(self, buf: bytes) -> None:
         self.sock.sendto(buf, self.addr)
+        self.sent_to.add(self.addr)
 
 
 class Gcs:
@@ -41,15 +43,22 @@ class Gcs:
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
         self.log: list[Any] = []
         self.raw_frames: list[bytes] = []
+        #: datagrams from an address this GCS never talked to, not read: a vehicle of a test in another
+        #: pytest-xdist worker may still stream to a port that closed and that the OS gave this socket
+        self.strays = 0
 
     def drain(self) -> list[Any]:
-        """Read every waiting datagram; returns the new messages (also appended to ``log``)."""
+        """Read every waiting datagram from a vehicle this GCS talks to (its ``addr``, or any it has
+        written to); returns the new messages (also appended to ``log``)."""
         new = []
         while True:
             try:
-                data, _ = self.sock.recvfrom(65535)
+                data, src = self.sock.recvfrom(65535)
             except BlockingIOError:
                 return new
+            if src != self.addr and src not in self.mav.file.sent_to:
+                self.strays += 1
+                continue
             self.raw_frames.append(data)
             for m in self.mav.parse_buffer(data) or []:
                 if m.get_type() != "BAD_DATA":
