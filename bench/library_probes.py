@@ -1,6 +1,6 @@
 """Changes to the library's first outline, measured on words the tests never use (sessions 13, 17).
 
-    .venv/bin/python bench/library_probes.py [--cache DIR] [--climb STEPS [--climb-iou T]]
+    .venv/bin/python bench/library_probes.py [--cache DIR] [--climb STEPS [--climb-iou T]] [--turn]
 
 The same two validation judges as ``bench/library_ranking.py`` (the fair val split, 130 words, and
 other designers' emoji, 246 words), the same builder references and candidates; no test word, no
@@ -22,7 +22,11 @@ rank of the first outline under each variant:
   outline's 30 drones hill-climbed on the builder's own references (the outline's family of designers
   left out): one drone moved at a time (a Gaussian step of 3 % of the span), kept when the polygon
   stays simple, keeps a normalised-mask IoU of ``--climb-iou`` with the start, and widens the margin
-  of its word's best IoU over the best other word's (``--climb-against K``: the K-th best other's).
+  of its word's best IoU over the best other word's (``--climb-against K``: the K-th best other's);
+* ``turn`` (session 18, with ``--turn``): the shipped first outline turned by the angle, from a grid
+  (|θ| ≤ 45° or ≤ 90°, steps of 15°), whose 30 drones rank its word best among the builder's own
+  references (the outline's family left out): by (rank, best IoU), or with θ = 0 winning ties in rank.
+  Neither judge normalises rotation, and a formation can be shown at any angle.
 """
 
 from __future__ import annotations
@@ -125,6 +129,36 @@ def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) 
     return rows
 
 
+#: the grids of turns (degrees) the turn probe chooses from
+TURN_GRIDS = {45: tuple(range(-45, 46, 15)), 90: tuple(range(-90, 91, 15))}
+
+
+def turned(outline: np.ndarray, degrees: float) -> np.ndarray:
+    """``outline`` turned by ``degrees`` (counter-clockwise) about its centroid, normalised again."""
+    t = np.radians(degrees)
+    rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    return normalise_outline((outline - outline.mean(axis=0)) @ rot.T)
+
+
+def turn_choices(judge: SilhouetteJudge, refs, word: str, lead: Row) -> dict[str, np.ndarray]:
+    """The turn probe's formations of ``word``'s first outline, by variant name: per grid, the angle
+    whose 30 drones rank best among ``judge``'s references (the lead's family left out), by (rank,
+    best IoU) or with no turn winning ties in rank."""
+    own = own_drawings(judge, refs, word, lead["k"])
+    tried = {}
+    for degrees in TURN_GRIDS[90]:
+        formation = (lead["formation"] if degrees == 0
+                     else resample_closed(turned(lead["outline"], degrees), JUDGE_DRONES, start=0))
+        tried[degrees] = (*recognisability(judge, formation, word, own), formation)
+    out = {}
+    for bound, grid in TURN_GRIDS.items():
+        by_iou = min(grid, key=lambda d: (tried[d][0], -tried[d][1], abs(d)))
+        still = min(grid, key=lambda d: (tried[d][0], d != 0, -tried[d][1], abs(d)))
+        out[f"turn |θ| <= {bound}, rank then IoU"] = tried[by_iou][2]
+        out[f"turn |θ| <= {bound}, only when the rank improves"] = tried[still][2]
+    return out
+
+
 def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
     """IoU of two boolean masks."""
     return float((a & b).sum() / max((a | b).sum(), 1))
@@ -183,11 +217,11 @@ def _line(name: str, firsts: list[int], pairs: list[int] | None = None) -> str:
 
 def compare(
     refs, vjudge: SilhouetteJudge, words: list[str], label: str, vsets: dict[str, list[str]] | None = None,
-    climb: int = 0, climb_iou: float = 0.90, climb_against: int = 1,
+    climb: int = 0, climb_iou: float = 0.90, climb_against: int = 1, turn: bool = False,
 ) -> None:
     """Print the probes for ``words`` (builder over ``refs``, judged by ``vjudge``; ``vsets`` as in
     ``library_ranking.compare``: the judge's drawings by a candidate's family are left out; ``climb``
-    proposals of the climb, none by default)."""
+    proposals of the climb, none by default; ``turn``: the turn probe too)."""
     judge = SilhouetteJudge({w: [r for _, r in v] for w, v in refs.items()})
     erefs = {w: [(s, r) for s, r in v if s in EMOJI_SETS] for w, v in refs.items()}
     erefs = {w: v for w, v in erefs.items() if v}
@@ -197,6 +231,7 @@ def compare(
     pairs: dict[str, list[int]] = {n: [] for n in RULES}
     aspect: dict[float, list[int]] = {s: [] for s in LAMBDAS}
     climbs: list[int] = []
+    turns: dict[str, list[int]] = {}
     rng = np.random.default_rng(0)
     for w in words:
         rows = candidates(refs, judge, eref_judge, erefs, w, families)
@@ -215,6 +250,9 @@ def compare(
         if climb:
             score = margin_score(judge, w, own_drawings(judge, refs, w, lead["k"]), climb_against)
             climbs.append(_rank(vjudge, climbed(lead["formation"], score, rng, climb, climb_iou), w, exclude))
+        if turn:
+            for name, formation in turn_choices(judge, refs, w, lead).items():
+                turns.setdefault(name, []).append(_rank(vjudge, formation, w, exclude))
     print(f"\n{label}: {len(aspect[0.0])} words, judged among {len(vjudge.words)}")
     for share in LAMBDAS:
         print(_line(f"aspect, lambda {share}", aspect[share]))
@@ -222,6 +260,8 @@ def compare(
         print(_line(name, firsts[name], pairs[name]))
     if climb:
         print(_line(f"climb, {climb} steps, IoU >= {climb_iou}, against no. {climb_against}", climbs))
+    for name, ranks in turns.items():
+        print(_line(name, ranks))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -235,11 +275,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--climb-iou", type=float, default=0.90, help="the climb's least IoU with the start (default 0.90)")
     ap.add_argument("--climb-against", type=int, default=1, metavar="K",
                     help="the climb widens the margin over the K-th best other word (default 1)")
+    ap.add_argument("--turn", action="store_true", help="also the turn probe (session 18)")
     args = ap.parse_args(argv)
     ds = cached_dataset(args.cache)
     extra = library_set_silhouettes(args.cache, set(ds.vocabulary("train")))
     for refs, vjudge, words, label, vsets in validation_judges(ds, extra):
-        compare(refs, vjudge, words, label, vsets, args.climb, args.climb_iou, args.climb_against)
+        compare(refs, vjudge, words, label, vsets, args.climb, args.climb_iou, args.climb_against, args.turn)
     return 0
 
 
