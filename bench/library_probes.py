@@ -18,6 +18,9 @@ rank of the first outline under each variant:
   at least ``F`` families of designers drew (the reserved judge's candidates are common objects that
   emoji designers draw; an obscure glyph word drawn by one designer is not a word a viewer would
   name), the emoji rule read on the same rank;
+* ``k closest drawings`` (session 18): every word scored by the mean of its ``k`` best IoUs instead of
+  its best (a word with fewer drawings by all it has; the candidate's family left out), the shipped
+  rule read on the rank that gives, so that two or three other designers must agree;
 * ``climb`` (session 17, with ``--climb STEPS``; about 3 min per judge at 400): the shipped first
   outline's 30 drones hill-climbed on the builder's own references (the outline's family of designers
   left out): one drone moved at a time (a Gaussian step of 3 % of the span), kept when the polygon
@@ -59,6 +62,8 @@ from planner.training.library import (  # noqa: E402
 LAMBDAS = (0.0, 0.5, 1.0)
 #: the least number of families of designers that drew a competitor word, for the common-competitors rules
 FAMILIES = (2, 3, 4, 6)
+#: how many of a word's closest drawings the k-closest rules average
+CLOSEST = (2, 3)
 Row = dict
 RULES: dict[str, Callable[[Row], tuple]] = {
     SHIPPED: RANKING_RULES[SHIPPED],
@@ -80,7 +85,30 @@ RULES: dict[str, Callable[[Row], tuple]] = {
     ),
     **{f"common competitors: drawn by >= {f} families": (lambda r, f=f: (
         not (r["emoji"] and r["crank"][f] <= EMOJI_RANK), r["crank"][f], -r["best"])) for f in FAMILIES},
+    **{f"k closest drawings: k = {k}": (lambda r, k=k: (
+        not (r["emoji"] and r["krank"][k] <= EMOJI_RANK), r["krank"][k], -r["best"])) for k in CLOSEST},
 }
+
+
+def closest_word_scores(judge: SilhouetteJudge, ring: np.ndarray, exclude: list[int], k: int) -> np.ndarray:
+    """Per judge word, the mean of its ``k`` best IoUs with ``ring`` (mirror images included; all of
+    them for a word with fewer; 0 for one with none), its drawings at ``exclude`` left out."""
+    iou = np.zeros(len(judge._owner))
+    for mirror in (False, True):
+        m = normalised_mask(ring, judge.size_px, mirror).reshape(-1).astype(np.float64)
+        inter = judge._masks @ m
+        iou = np.maximum(iou, inter / np.maximum(judge._area + m.sum() - inter, 1.0))
+    keep = np.ones(len(iou), dtype=bool)
+    keep[exclude] = False
+    owner, iou = judge._owner[keep], iou[keep]
+    order = np.lexsort((-iou, owner))  # by word, best first
+    owner, iou = owner[order], iou[order]
+    starts = np.searchsorted(owner, np.arange(len(judge.words)))
+    place = np.arange(len(owner)) - starts[owner]  # 0 for a word's best drawing
+    top = place < k
+    sums = np.bincount(owner[top], weights=iou[top], minlength=len(judge.words))
+    counts = np.bincount(owner[top], minlength=len(judge.words))
+    return sums / np.maximum(counts, 1)
 
 
 def log_aspect(ring: np.ndarray) -> float:
@@ -104,6 +132,10 @@ def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) 
         family = design_family(set_name)
         scores = judge.word_scores(formation, exclude=own_drawings(judge, refs, word, k))
         crank = {f: int(((scores > scores[at]) & (families >= f)).sum()) + 1 for f in FAMILIES}
+        krank = {}
+        for n in CLOSEST:
+            close = closest_word_scores(judge, formation, own_drawings(judge, refs, word, k), n)
+            krank[n] = int((close > close[at]).sum()) + 1
         erank, ebest = rank, best
         if word in erefs:
             first = eref_judge.first_index(word)
@@ -121,6 +153,7 @@ def candidates(refs, judge, eref_judge, erefs, word: str, families: np.ndarray) 
                 "family": family,
                 "k": k,
                 "crank": crank,
+                "krank": krank,
                 "outline": outline,
                 "formation": formation,
                 "aspect": float(np.median(others)) if others else log_aspect(outline),
