@@ -7,6 +7,10 @@ import socket
 
 #: Ports each pytest-xdist worker may count out of a fixed range (worker k starts at base + k * this).
 WORKER_SPAN = 1000
+#: Where :func:`free_udp_base` counts from in a pytest-xdist worker: below Linux's ephemeral ports
+#: (32768-60999), where no socket bound to port 0 by another worker can take a port between the check
+#: and the test's own bind, and apart from ``tests/gcs``'s ``free_ports`` (21000 on).
+COUNTED_FROM = 12000
 
 
 def ports_free(base: int, count: int, kind: int = socket.SOCK_DGRAM) -> bool:
@@ -27,8 +31,11 @@ def ports_free(base: int, count: int, kind: int = socket.SOCK_DGRAM) -> bool:
 
 
 def free_udp_base(count: int = 1, also_tcp: bool = False) -> int:
-    """A base port with ``count`` consecutive free UDP ports (the base picked by the OS); ``also_tcp``:
-    free for TCP too."""
+    """A base port with ``count`` consecutive free UDP ports; ``also_tcp``: free for TCP too. In a
+    pytest-xdist worker they are counted round this worker's own range from :data:`COUNTED_FROM`
+    (other workers' sockets cannot take them); elsewhere (one process) the OS picks the base."""
+    if in_worker():
+        return _counted.take(count, also_tcp)
     for _ in range(200):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
@@ -37,6 +44,35 @@ def free_udp_base(count: int = 1, also_tcp: bool = False) -> int:
                 not also_tcp or ports_free(base, count, socket.SOCK_STREAM)):
             return base
     raise RuntimeError("no free UDP ports")
+
+
+class _Cursor:
+    """Counts bases of consecutive free ports round one worker's range, never the same twice until it
+    wraps."""
+
+    def __init__(self) -> None:
+        self.offset = 0
+
+    def take(self, count: int, also_tcp: bool) -> int:
+        start = worker_base(COUNTED_FROM)
+        if count + 1 > WORKER_SPAN:
+            raise RuntimeError(f"free_udp_base: {count} ports do not fit a worker's range of {WORKER_SPAN}")
+        for _ in range(WORKER_SPAN):
+            if self.offset + count > WORKER_SPAN:
+                self.offset = 0
+            base = start + self.offset
+            self.offset += count + 1
+            if ports_free(base, count) and (not also_tcp or ports_free(base, count, socket.SOCK_STREAM)):
+                return base
+        raise RuntimeError(f"free_udp_base: no {count} consecutive free ports in {start}-{start + WORKER_SPAN - 1}")
+
+
+_counted = _Cursor()
+
+
+def in_worker() -> bool:
+    """True in a pytest-xdist worker process."""
+    return bool(os.environ.get("PYTEST_XDIST_WORKER"))
 
 
 def worker_index() -> int:
