@@ -61,6 +61,19 @@ def _attacker() -> socket.socket:
     return s
 
 
+def _heard_from(sock: socket.socket, port: int) -> int:
+    """How many datagrams waiting on ``sock`` came from the vehicle on ``port`` (read without blocking;
+    others are strays: another test's vehicle still streaming to a closed port the OS handed on)."""
+    sock.setblocking(False)
+    heard = 0
+    while True:
+        try:
+            _, addr = sock.recvfrom(65535)
+        except BlockingIOError:
+            return heard
+        heard += addr == ("127.0.0.1", port)
+
+
 def _snapshot(world: World) -> tuple:
     ep = world.endpoints[1]
     v = world.vehicles[1]
@@ -85,9 +98,7 @@ def test_forged_heartbeat_before_the_flight_changes_nothing_and_the_gcs_gets_in(
         assert _snapshot(world)[:2] == before[:2]  # stream table and peers: untouched
         assert ep.mav.signing.timestamp < sitl.signing.wall_timestamp() + 100_000  # not pushed a day ahead
         assert ep.counters.rejected_signature == 3 + len(range(1, 255, 7))
-        evil.setblocking(False)
-        with pytest.raises(BlockingIOError):
-            evil.recv(65535)  # and the forger hears nothing
+        assert _heard_from(evil, port) == 0  # and the forger hears nothing
     gcs.log.clear()
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
