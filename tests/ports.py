@@ -46,17 +46,18 @@ def free_udp_base(count: int = 1, also_tcp: bool = False) -> int:
     raise RuntimeError("no free UDP ports")
 
 
-class _Cursor:
-    """Counts bases of consecutive free ports round one worker's range, never the same twice until it
-    wraps."""
+class PortCursor:
+    """Counts bases of consecutive free ports round this worker's range from ``counted_from``
+    (:func:`worker_base`), never the same twice until it wraps."""
 
-    def __init__(self) -> None:
+    def __init__(self, counted_from: int) -> None:
+        self.counted_from = counted_from
         self.offset = 0
 
-    def take(self, count: int, also_tcp: bool) -> int:
-        start = worker_base(COUNTED_FROM)
+    def take(self, count: int, also_tcp: bool = False) -> int:
+        start = worker_base(self.counted_from)
         if count + 1 > WORKER_SPAN:
-            raise RuntimeError(f"free_udp_base: {count} ports do not fit a worker's range of {WORKER_SPAN}")
+            raise RuntimeError(f"{count} ports do not fit a worker's range of {WORKER_SPAN}")
         for _ in range(WORKER_SPAN):
             if self.offset + count > WORKER_SPAN:
                 self.offset = 0
@@ -64,10 +65,10 @@ class _Cursor:
             self.offset += count + 1
             if ports_free(base, count) and (not also_tcp or ports_free(base, count, socket.SOCK_STREAM)):
                 return base
-        raise RuntimeError(f"free_udp_base: no {count} consecutive free ports in {start}-{start + WORKER_SPAN - 1}")
+        raise RuntimeError(f"no {count} consecutive free ports in {start}-{start + WORKER_SPAN - 1}")
 
 
-_counted = _Cursor()
+_counted = PortCursor(COUNTED_FROM)
 
 
 def in_worker() -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import socket
 
-from tests.ports import COUNTED_FROM, WORKER_SPAN, _Cursor, free_udp_base, ports_free
+from tests.ports import COUNTED_FROM, WORKER_SPAN, PortCursor, free_udp_base, ports_free
 
 
 def _ephemeral_low() -> int:
@@ -18,7 +18,7 @@ def _ephemeral_low() -> int:
 
 def test_a_worker_counts_in_its_own_range_below_the_ephemeral_ports(monkeypatch):
     monkeypatch.setenv("PYTEST_XDIST_WORKER", "gw2")
-    cursor = _Cursor()
+    cursor = PortCursor(COUNTED_FROM)
     start = COUNTED_FROM + 2 * WORKER_SPAN
     bases = [cursor.take(5, also_tcp=False) for _ in range(10)]
     for b in bases:
@@ -30,7 +30,7 @@ def test_a_worker_counts_in_its_own_range_below_the_ephemeral_ports(monkeypatch)
 
 def test_a_taken_port_is_skipped_and_the_count_wraps(monkeypatch):
     monkeypatch.setenv("PYTEST_XDIST_WORKER", "gw3")
-    cursor = _Cursor()
+    cursor = PortCursor(COUNTED_FROM)
     first = cursor.take(3, also_tcp=False)
     nxt = first + 4  # where the next base would be
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
