@@ -151,6 +151,7 @@ def _load(args: argparse.Namespace, prog: str) -> bytes | None:
         args.show_obj = read_show(args.show)
     except (ShowFileError, OSError) as exc:
         raise ConfigError(str(exc)) from exc
+    refuse_unsafe(args.show_obj, args.show)
     try:
         for out in (args.report, args.rerun):
             if out is not None:
@@ -158,6 +159,20 @@ def _load(args: argparse.Namespace, prog: str) -> bytes | None:
     except OSError as exc:
         raise ConfigError(str(exc)) from exc
     return read_signing_key(args.signing_key) if args.signing_key else None
+
+
+def refuse_unsafe(show, path: Path) -> None:  # noqa: ANN001 - shows.model.Show
+    """Raise ConfigError when ``show`` breaks its own safety envelope (what ``clipswarm check`` reports):
+    nothing flies a show that the check rejects."""
+    from gcs.errors import ConfigError
+    from shows.safety import check_show
+
+    report = check_show(show)
+    if not report.ok:
+        first = report.violations[0]
+        more = f" and {len(report.violations) - 1} more" if len(report.violations) > 1 else ""
+        raise ConfigError(f"{path}: the show fails its safety check ({first.describe()}{more}; "
+                          "see clipswarm check); nothing was flown")
 
 
 def fly_main(argv: list[str]) -> int:

@@ -57,6 +57,9 @@ MAX_ABS_POS_M = 1.0e6
 MAX_ABS_VEL_M_S = 1.0e4
 MAX_ABS_SCORE = 1.0e6
 MAX_DRONES = 100_000
+#: How far a drone's home may lie from the ground (z = 0) and, horizontally, from its trajectory's first
+#: position, m: the home is the spot it takes off from, under where its show starts
+HOME_TOLERANCE_M = 0.05
 MAX_KEYFRAMES = 10_000_000
 #: Longest text of each string field (characters); meta strings and keys share the last one.
 MAX_TEXT = {"title": 1_000, "word": 200, "prompt": 1_000, "colour": 100, "scorer": 1_000, "meta": 10_000}
@@ -402,7 +405,12 @@ def read_show(path: str | Path) -> Show:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ShowFileError(where, "not UTF-8 text") from None
-    return show_from_json(text)
+    try:
+        return show_from_json(text)
+    except ShowFileError as exc:
+        if exc.field != "file":
+            raise
+        raise ShowFileError(where, exc.problem) from None  # the file by its name
 
 
 def show_from_json(text: str) -> Show:
@@ -600,6 +608,10 @@ def _formation(fd: Any, where: str, n: int) -> Formation:
     )
 
 
+def _xyz(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in p) + ")"
+
+
 def _drone(dd: Any, where: str, index: int) -> Drone:
     did = _get(dd, "id", where, int, 0, MAX_DRONES)
     if did != index:
@@ -617,6 +629,12 @@ def _drone(dd: Any, where: str, index: int) -> Drone:
     for name, a in (("pos_m", pos), ("vel_m_s", vel)):
         if len(a) != len(t):
             raise ShowFileError(f"{tw}.{name}", f"has {len(a)} rows, t_s has {len(t)}")
+    if abs(home[2]) > HOME_TOLERANCE_M:
+        raise ShowFileError(f"{where}.home_m", f"z must be 0 (the takeoff spot on the ground), got {home[2]:g}")
+    off = float(np.hypot(*(pos[0, :2] - home[:2])))
+    if off > HOME_TOLERANCE_M:
+        raise ShowFileError(f"{where}.home_m", f"must lie under the trajectory's first position "
+                            f"{_xyz(pos[0])}; it is {off:.3g} m away horizontally")
     lw = f"{where}.lights"
     ld = _get(dd, "lights", where, dict)
     lt = _times(_get(ld, "t_s", lw, list), f"{lw}.t_s")

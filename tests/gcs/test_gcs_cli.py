@@ -38,6 +38,19 @@ def test_fly_bad_show_exits_2(tmp_path, capsys) -> None:
     assert main(["rehearse", str(tmp_path / "missing.json")]) == 2
 
 
+def test_a_show_that_fails_its_safety_check_never_flies(tmp_path, capsys) -> None:
+    bad = tmp_path / "close.json"
+    write_show(line_show(2, spacing_m=1.0), bad)  # 1 m apart against the envelope's 3 m
+    for command in ("fly", "rehearse"):
+        # the fleet address has no vehicle behind it: the refusal comes before any link is opened
+        extra = ["--fleet", "udpout:127.0.0.1:9"] if command == "fly" else []
+        assert main([command, str(bad), *extra, "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"clipswarm {command}:")
+        assert "fails its safety check" in err[0] and "min_distance" in err[0] and "nothing was flown" in err[0]
+    assert not bad.with_suffix(".flight.json").exists()
+
+
 def test_fly_refuses_a_misplaced_fleet_and_flies_a_placed_one(show_file, tmp_path, free_ports, capsys) -> None:
     base = free_ports(2)
     report = tmp_path / "rep.json"

@@ -85,6 +85,9 @@ def test_unknown_format_or_version_is_rejected(mutate, field) -> None:
     (lambda d: d["frame"].update(type="NED"), "frame.type"),
     (lambda d: d.update(duration_s=99.0), "duration_s"),
     (lambda d: d["formations"][0].update(score="high"), "formations[0].score"),
+    (lambda d: d["drones"][1]["home_m"].__setitem__(2, 50.0), "drones[1].home_m"),  # a home in the air
+    (lambda d: d["drones"][1]["home_m"].__setitem__(2, -30.0), "drones[1].home_m"),  # or under the ground
+    (lambda d: d["drones"][2]["home_m"].__setitem__(0, 26.0), "drones[2].home_m"),  # 20 m from where it starts
 ])
 def test_malformed_fields_are_named(mutate, field) -> None:
     d = _golden_dict()
@@ -104,8 +107,8 @@ def test_nan_and_truncation_are_rejected(tmp_path: Path) -> None:
     with pytest.raises(ShowFileError, match=r"^meta\.seed: must be finite, got inf$"):
         show_from_json(text.replace('"meta":{', '"meta":{"seed":Infinity,', 1))
     (tmp_path / "cut.json").write_text(text[: len(text) // 2], encoding="utf-8")
-    with pytest.raises(ShowFileError, match="^file: not valid JSON"):
-        read_show(tmp_path / "cut.json")
+    with pytest.raises(ShowFileError, match=f"^{tmp_path / 'cut.json'}: not valid JSON"):
+        read_show(tmp_path / "cut.json")  # named by its path
     with pytest.raises(ShowFileError, match="no such file"):
         read_show(tmp_path / "missing.json")
 
