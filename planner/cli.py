@@ -37,9 +37,11 @@ def shape_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``clipswarm shape``; returns the exit code (2 for bad input, 1 for failures)."""
     parser = build_shape_parser()
     args = parser.parse_args(argv)
+    from shows.errors import OutputPathError, SettingError
+
     try:
         return _run_shape(args)
-    except PlannerError as exc:
+    except (PlannerError, SettingError, OutputPathError) as exc:
         print(f"clipswarm shape: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
@@ -136,7 +138,7 @@ def _run_shape(args: argparse.Namespace) -> int:
 
     from planner.colours import COLOURS
     from planner.figures import shape_row_png
-    from planner.fileio import atomic_write_bytes, atomic_write_json
+    from planner.fileio import json_bytes
     from planner.scorers import create_scorer
     from planner.shape import (
         normalise_word,
@@ -146,6 +148,8 @@ def _run_shape(args: argparse.Namespace) -> int:
         word_stem,
     )
     from planner.vocabulary import oov_warning
+    from shows.errors import SettingError
+    from shows.io import AtomicOutputs, check_output_path
     from shows.review import ShowRecorder
 
     word = normalise_word(args.word)
@@ -153,25 +157,35 @@ def _run_shape(args: argparse.Namespace) -> int:
     warning = oov_warning(word, args.scorer)
     if warning:
         print(f"clipswarm shape: {warning}", file=sys.stderr)
-    scorer = create_scorer(args.scorer)
-    recorder = None
-    if args.rerun:
-        args.rerun.parent.mkdir(parents=True, exist_ok=True)
-        recorder = ShowRecorder.to_file(str(args.rerun), "clipswarm-shape")
-    colour = pick_colour(scorer, word)
-    bar = tqdm(total=cfg.iterations, desc=word, unit="it", disable=args.no_progress, file=sys.stderr)
-    progress = search_progress(word, COLOURS[colour], scorer.image_size, bar, recorder)
-    try:
-        result, outcome = search_shape_outcome(word, scorer, cfg, args.seed, progress, colour=colour)
-    finally:
-        bar.close()
-    if recorder is not None:
-        last = int(result.history[-1]["iteration"]) + 1 if result.history else cfg.iterations
-        log_final_drones(recorder, word, result.points, result.colour_rgb, scorer.image_size, last)
-        recorder.send_blueprint(search_blueprint(word))
-        recorder.finish()
     stem = word_stem(word)
-    atomic_write_json(args.out / f"{stem}.json", result.to_json())
-    atomic_write_bytes(args.out / f"{stem}.png", shape_row_png(result, outcome))
-    print(f"{word}: {result.prompt!r}  score {result.score:.4f}  -> {args.out / (stem + '.json')}")
+    json_path, png_path = args.out / f"{stem}.json", args.out / f"{stem}.png"
+    check_output_path(args.out, "--out", folder=True)  # bad output paths are refused before the search
+    for path in (json_path, png_path):
+        check_output_path(path, "output")
+    if args.rerun is not None:
+        if args.rerun.resolve() in (json_path.resolve(), png_path.resolve()):
+            raise SettingError("--rerun", f"must differ from {json_path} and {png_path}")
+        check_output_path(args.rerun, "--rerun")
+    scorer = create_scorer(args.scorer)
+    with AtomicOutputs() as out:  # the shape, its picture and the recording change together, or none does
+        recorder = ShowRecorder.to_file(str(out.reserve(args.rerun)), "clipswarm-shape") if args.rerun else None
+        colour = pick_colour(scorer, word)
+        bar = tqdm(total=cfg.iterations, desc=word, unit="it", disable=args.no_progress, file=sys.stderr)
+        progress = search_progress(word, COLOURS[colour], scorer.image_size, bar, recorder)
+        try:
+            result, outcome = search_shape_outcome(word, scorer, cfg, args.seed, progress, colour=colour)
+            if recorder is not None:
+                last = int(result.history[-1]["iteration"]) + 1 if result.history else cfg.iterations
+                log_final_drones(recorder, word, result.points, result.colour_rgb, scorer.image_size, last)
+                recorder.send_blueprint(search_blueprint(word))
+        finally:
+            bar.close()
+            if recorder is not None:
+                recorder.finish()
+        out.write(json_path, json_bytes(result.to_json()))
+        out.write(png_path, shape_row_png(result, outcome))
+        if recorder is not None and recorder.failed:
+            out.discard(args.rerun)
+            print(f"clipswarm shape: warning: Rerun recording failed, {args.rerun} not written", file=sys.stderr)
+    print(f"{word}: {result.prompt!r}  score {result.score:.4f}  -> {json_path}")
     return 0

@@ -102,3 +102,29 @@ def test_top_level_help_lists_shape(capsys) -> None:
     assert main(["--help"]) == 0
     assert "shape" in capsys.readouterr().out
     assert main(["no-such-command"]) == 2
+
+
+def test_bad_output_paths_are_refused_before_the_search_and_nothing_changes(tiny_scorer_spec: str, tmp_path: Path,
+                                                                              capsys) -> None:
+    import os
+
+    (tmp_path / "folder.rrd").mkdir()
+    os.mkfifo(tmp_path / "fifo.rrd")  # opening it to write would wait for a reader forever
+    (tmp_path / "afile").write_text("not a folder")
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"an earlier recording")
+    out = tmp_path / "shapes"
+    for extra, message in (
+        (["--rerun", str(tmp_path / "folder.rrd")], "is a folder"),
+        (["--rerun", str(tmp_path / "fifo.rrd")], "is not a regular file"),
+        (["--rerun", "/dev/null"], "is not a regular file"),
+        (["--rerun", str(out / "cat.json")], "--rerun: must differ"),
+        (["--rerun", str(old), "--out", str(tmp_path / "afile")], "exists and is not a folder"),
+    ):
+        argv = ["shape", "cat", "--scorer", tiny_scorer_spec, "--out", str(out), *BUDGET, *extra]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and "\n" not in err
+    assert old.read_bytes() == b"an earlier recording" and not out.exists()
+    assert (tmp_path / "afile").read_text() == "not a folder"
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
