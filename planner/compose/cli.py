@@ -60,6 +60,24 @@ def cache_key(word: str, scorer_spec: str, seed: int, settings: dict) -> str:
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:20]
 
 
+def _cached(path: Path):  # -> planner.shape.ShapeResult | None
+    """The shape cached at ``path``, or None when there is none. An entry that cannot be read (truncated,
+    not JSON, a field missing) is a miss: one warning naming it, and the word is searched again and the
+    entry rewritten."""
+    from planner.errors import PlannerError
+    from planner.shape import ShapeResult
+
+    if not path.exists():
+        return None
+    try:
+        return ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError, PlannerError) as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        problem = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        print(f"clipswarm plan: warning: cache entry {path} cannot be read ({problem}); searching again",
+              file=sys.stderr)
+        return None
+
+
 def _shapes(args: argparse.Namespace, words: list[str], recorder, search_m: int | None = None) -> list:
     """One ShapeResult per word (cached or searched); the search runs on ``search_m`` robots (default
     ``--drones``): the paper's M where the fill places the drones."""
@@ -93,8 +111,9 @@ def _shapes(args: argparse.Namespace, words: list[str], recorder, search_m: int 
     scorer, results = None, []
     for word in words:
         path = cache / f"{word_stem(word)}-{cache_key(word, args.scorer, args.seed, cfg.to_dict())}.json"
-        if path.exists():
-            results.append(ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8"))))
+        cached = _cached(path)
+        if cached is not None:
+            results.append(cached)
             log_cached_search(recorder, results[-1])
             print(f"{word}: cached ({path})", file=sys.stderr)
             continue

@@ -35,6 +35,22 @@ def test_plan_writes_a_checked_show_and_reuses_cached_shapes(tiny_scorer_spec: s
     assert len(list(cache.iterdir())) == 4
 
 
+def test_an_unreadable_cache_entry_is_searched_again(tiny_scorer_spec: str, tmp_path: Path, capsys) -> None:
+    cache = tmp_path / "cache"
+    common = ["plan", "cat", "--drones", "8", "--scorer", tiny_scorer_spec, "--cache", str(cache), *BUDGET]
+    assert main([*common, "--out", str(tmp_path / "a.json")]) == 0
+    (entry,) = cache.iterdir()
+    good = entry.read_bytes()
+    capsys.readouterr()
+    for junk in (b'{"garbage": 1', b"", b'{"word": "cat"}'):  # truncated, empty, a field missing
+        entry.write_bytes(junk)
+        assert main([*common, "--out", str(tmp_path / "b.json")]) == 0
+        err = capsys.readouterr().err
+        assert f"cache entry {entry} cannot be read" in err and "cached" not in err.replace("cache entry", "")
+        assert entry.read_bytes() == good  # rewritten by the same search
+        assert read_show(tmp_path / "b.json").drones == read_show(tmp_path / "a.json").drones
+
+
 def test_plan_rerun_records_search_and_show(tiny_scorer_spec: str, tmp_path: Path) -> None:
     from tests.rrdread import read_rrd
 
