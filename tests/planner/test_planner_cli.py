@@ -128,3 +128,22 @@ def test_bad_output_paths_are_refused_before_the_search_and_nothing_changes(tiny
     assert old.read_bytes() == b"an earlier recording" and not out.exists()
     assert (tmp_path / "afile").read_text() == "not a folder"
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_corrupt_checkpoint_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+    import torch
+
+    garbage, empty, cfg_dir = tmp_path / "garbage.pt", tmp_path / "empty.pt", tmp_path / "local"
+    garbage.write_bytes(bytes(range(256)) * 4)
+    torch.save({}, empty)
+    cfg_dir.mkdir()
+    (cfg_dir / "open_clip_config.json").write_text('{"model_cfg": {}}')
+    for spec, message in (
+        (f"openclip:ViT-B-32/{garbage}", f"from {garbage}: not a checkpoint"),
+        (f"openclip:ViT-B-32/{empty}", f"from {empty}: Error(s) in loading state_dict"),
+        (f"openclip:local-dir:{cfg_dir}", "missing 3 required positional arguments"),
+    ):
+        assert main(["shape", "cat", "--scorer", spec, "--out", str(tmp_path / "out"), *BUDGET]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("clipswarm shape: cannot build open_clip model") and message in err and "\n" not in err
+    assert not (tmp_path / "out").exists()
