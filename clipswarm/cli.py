@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -61,7 +62,50 @@ def run() -> None:
     of a ``clipswarm shape``'s 15 s on the 2 cores (docs/scorer.md, "Session 12"). Reference counting still
     releases everything else at exit and atexit handlers still run; every file is written and closed
     (atomically) before :func:`main` returns.
+
+    Standard output that cannot be written ends the command without a traceback: 141 when its reader
+    went away (the shell's code for SIGPIPE, so that ``check | head`` never reads as a violation), 1
+    with one line when it fails otherwise (``> /dev/full``).
     """
-    code = main()
+    out = sys.stdout = _WatchedStream(sys.stdout)
+    try:
+        code = main()
+        out.flush()
+    except OSError:
+        if out.failed is None:
+            raise
+        # the reader went away (``clipswarm check show.json | head -1``) or the disk is full
+        sys.stdout = out.stream
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # what is still buffered goes nowhere
+        if isinstance(out.failed, BrokenPipeError):
+            code = 141  # what a shell reports for a writer its reader left (128 + SIGPIPE): not a verdict
+        else:
+            print(f"clipswarm: cannot write standard output: {out.failed.strerror or out.failed}", file=sys.stderr)
+            code = 1
     gc.freeze()
     sys.exit(code)
+
+
+class _WatchedStream:
+    """Standard output as it was, remembering the OSError its last write or flush raised (``failed``)."""
+
+    def __init__(self, stream) -> None:  # noqa: ANN001 - a text stream
+        self.stream = stream
+        self.failed: OSError | None = None
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except OSError as exc:
+            self.failed = exc
+            raise
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except OSError as exc:
+            self.failed = exc
+            raise
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - isatty, fileno, encoding ... as the stream has them
+        return getattr(self.stream, name)

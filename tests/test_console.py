@@ -18,3 +18,17 @@ def test_the_console_entry_exits_with_mains_code(tmp_path: Path) -> None:
     assert missing.returncode == 2 and "no such file" in missing.stderr
     unknown = clipswarm("nonsense")
     assert unknown.returncode == 2 and "unknown command 'nonsense'" in unknown.stderr
+
+
+def test_standard_output_that_cannot_be_written_ends_without_a_traceback() -> None:
+    cmd = [sys.executable, "-m", "clipswarm", "words"]
+    # the reader leaves before the first line (``clipswarm words | head -0``): 141, as a shell reports SIGPIPE
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as p:
+        p.stdout.close()
+        err = p.stderr.read()
+        assert p.wait(timeout=120) == 141 and err == ""
+    if Path("/dev/full").exists():  # a full disk: one line and exit 1
+        with open("/dev/full", "w") as full:
+            r = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+        assert r.returncode == 1
+        assert r.stderr.strip() == "clipswarm: cannot write standard output: No space left on device"
