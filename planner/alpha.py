@@ -527,8 +527,22 @@ def simple_rings(points: np.ndarray) -> np.ndarray:
     return _simple_rings(points)[0]
 
 
+#: Elements of one (B, K, K) array of the crossing test: rings are tested in chunks of at most this
+#: many, so that memory stays near 100 MB whatever K (a whole batch at once took 10 GB at K = 1000)
+CROSSING_CHUNK = 1 << 22
+
+
 def _simple_rings(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`simple_rings`, with the rings' signed areas (B,)."""
+    b, k, _ = points.shape
+    step = max(1, CROSSING_CHUNK // max(k * k, 1))
+    if b <= step:
+        return _simple_rings_chunk(points)
+    parts = [_simple_rings_chunk(points[lo : lo + step]) for lo in range(0, b, step)]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def _simple_rings_chunk(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     b, k, _ = points.shape
     if k < 3:
         return np.zeros(b, dtype=bool), np.zeros(b)

@@ -71,3 +71,18 @@ def test_contour_ring_is_ccw_and_falls_back_to_alpha_f() -> None:
     assert ring is not None and signed_area(ring) > 0
     poly = Polygon(ring)
     assert poly.is_valid and poly.buffer(1e-9).covers(MultiPoint(pts))
+
+
+def test_the_crossing_test_in_chunks_is_the_whole_batch_at_once(monkeypatch) -> None:
+    import planner.alpha as alpha
+
+    rng = np.random.default_rng(4)
+    rings = rng.uniform(size=(700, 12, 2))
+    t = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    rings[::2] = 0.5 + 0.3 * np.c_[np.cos(t), np.sin(t)] + rng.normal(0.0, 0.01, (350, 12, 2))  # simple ones
+    whole = alpha.simple_rings(rings)
+    monkeypatch.setattr(alpha, "CROSSING_CHUNK", 144 * 9)  # 9 rings a chunk, the last one short
+    chunked, area = alpha._simple_rings(rings)
+    assert np.array_equal(chunked, whole) and 300 < whole.sum() < 700
+    assert np.array_equal(area, alpha._simple_rings_chunk(rings)[1])
+    assert [alpha.is_simple_ring(r) for r in rings[:40]] == chunked[:40].tolist()
