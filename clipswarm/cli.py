@@ -65,12 +65,16 @@ def run() -> None:
 
     Standard output that cannot be written ends the command without a traceback: 141 when its reader
     went away (the shell's code for SIGPIPE, so that ``check | head`` never reads as a violation), 1
-    with one line when it fails otherwise (``> /dev/full``).
+    with one line when it fails otherwise (``> /dev/full``). Ctrl-C that a command does not handle
+    itself ends it with one line and 130 (every output is written atomically at the end, so none changed).
     """
     out = sys.stdout = _WatchedStream(sys.stdout)
     try:
         code = main()
         out.flush()
+    except KeyboardInterrupt:  # Ctrl-C where a command does not handle it itself: outputs are atomic
+        print("clipswarm: interrupted; its output files are as they were", file=sys.stderr)
+        code = 130  # 128 + SIGINT, as a shell reports it
     except OSError:
         if out.failed is None:
             raise

@@ -58,6 +58,12 @@ def _backend(spec: str) -> tuple[Backend, str]:
     return by_prefix[prefix], rest
 
 
+def scorer_backend(spec: str) -> tuple[str, str]:
+    """(the prefix of the backend that reads ``spec``, the rest of the spec); UnknownScorer when none does."""
+    backend, rest = _backend(spec)
+    return backend.prefix, rest
+
+
 def scorer_fingerprint(spec: str) -> str:
     """A string that changes whenever the scorer named by ``spec`` would score differently:
     the spec plus a digest of its local weight files (without building the model)."""

@@ -40,7 +40,9 @@ def _read_vocabulary(path: str, mtime_ns: int) -> tuple[str, ...]:
 
 def scorer_vocabulary(spec: str) -> tuple[str, ...] | None:
     """The sorted words the scorer named by ``spec`` was trained on, or ``None`` for a general model."""
-    prefix, _, rest = spec.partition(":")
+    from planner.scorers import scorer_backend
+
+    prefix, rest = scorer_backend(spec)  # UnknownScorer for a spec no backend reads
     if prefix != "embedded":
         return None
     from planner.embedded import DEFAULT_MODEL, EMBEDDED_DIR

@@ -574,10 +574,7 @@ def _safety(d: Any) -> SafetyEnvelope:
     sd = _get(d, "safety", "", dict)
     values = {}
     for key in vars(SafetyEnvelope()):
-        v = _get(sd, key, "safety", float)
-        if v < 0:
-            raise ShowFileError(f"safety.{key}", "must be >= 0")
-        values[key] = v
+        values[key] = _get(sd, key, "safety", float)  # its range is the envelope's own (below)
     try:
         return SafetyEnvelope(**values)
     except SettingError as exc:  # its fields' own ranges

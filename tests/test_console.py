@@ -32,3 +32,21 @@ def test_standard_output_that_cannot_be_written_ends_without_a_traceback() -> No
             r = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
         assert r.returncode == 1
         assert r.stderr.strip() == "clipswarm: cannot write standard output: No space left on device"
+
+
+def test_ctrl_c_ends_a_search_with_one_line_and_130(tmp_path: Path) -> None:
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "shapes"
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    with subprocess.Popen([sys.executable, "-m", "clipswarm", "shape", "heart", "--out", str(out), "--no-progress",
+                           "--iterations", "400"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env=env) as p:
+        time.sleep(6.0)  # imports done, the search under way (400 iterations take minutes)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    assert err.strip().splitlines()[-1] == "clipswarm: interrupted; its output files are as they were"
+    assert "Traceback" not in err and not out.exists()
