@@ -25,7 +25,7 @@ def build_shape_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("word", help="the word to shape, e.g. heart")
     p.add_argument("--scorer", default=DEFAULT_SCORER, help="scorer spec, e.g. openclip:ViT-B-32/openai (default: %(default)s)")
-    p.add_argument("--seed", type=seed_arg, default=0, help="random seed; a seed makes a run exactly repeatable (default: %(default)s)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed; a seed makes a run exactly repeatable (default: %(default)s) [>= 0 and < 2**63]")
     p.add_argument("--out", type=Path, default=Path("shapes"), help="output folder (default: %(default)s)")
     p.add_argument("--rerun", type=Path, default=None, help="record each iteration's best image and scores to this .rrd file")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")

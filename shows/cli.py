@@ -74,9 +74,11 @@ def export_main(argv: Sequence[str] | None = None) -> int:
                    "and other tools read); dss: one DSS processed CSV per drone at 20 Hz (csv: the same as dss)")
     p.add_argument("--out", type=path_arg, required=True, help="output .skyc file (skyc) or folder (the others); a "
                    "folder is replaced as a whole and must hold nothing but Drone <n>.csv (or .skyb) files")
-    p.add_argument("--fps", type=_fps_arg, default=SKYBRUSH_CSV_FPS, help="samples per second of the skybrush-csv "
-                   "export, > 0 and <= 100 (default: %(default)s; Skybrush Studio's own default is 4)")
+    p.add_argument("--fps", type=_fps_arg, default=None, help="samples per second of the skybrush-csv "
+                   f"export, >= 1 and <= 100 (default: {SKYBRUSH_CSV_FPS:g}; Skybrush Studio's own default is 4)")
     args = p.parse_args(argv)
+    if args.fps is not None and args.to != "skybrush-csv":
+        return _fail("clipswarm export", f"--fps: applies to --to skybrush-csv only (not {args.to})", 2)
     from .csvexport import write_csv_dir, write_skybrush_csv_dir
     from .io import check_output_path, read_show, write_atomic
     from .skyb import skyb_warnings, write_skyb_dir
@@ -99,7 +101,7 @@ def export_main(argv: Sequence[str] | None = None) -> int:
                 print(f"clipswarm export: warning: {warning}", file=sys.stderr)
             print(f"wrote {len(paths)} Skybrush .skyb files into {args.out} ({show.duration_s:.1f} s)")
         elif args.to == "skybrush-csv":
-            paths = write_skybrush_csv_dir(show, args.out, args.fps)
+            paths = write_skybrush_csv_dir(show, args.out, args.fps or SKYBRUSH_CSV_FPS)
             print(f"wrote {len(paths)} Skybrush CSV files into {args.out}")
         else:
             paths = write_csv_dir(show, args.out)
@@ -120,8 +122,8 @@ def _fps_arg(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (0 < value <= 100):
-        raise argparse.ArgumentTypeError(f"must be > 0 and <= 100 per s, got {text!r}")
+    if not (1 <= value <= 100):  # below one a second the CSV holds little more than the end points
+        raise argparse.ArgumentTypeError(f"must be >= 1 and <= 100 per s, got {text!r}")
     return value
 
 

@@ -33,7 +33,7 @@ def build_plan_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("words", help='comma-separated words, e.g. "cat, lemon, apple"')
     p.add_argument("--scorer", default=DEFAULT_SCORER, help="scorer spec, e.g. openclip:ViT-B-32/openai (default: %(default)s)")
-    p.add_argument("--seed", type=seed_arg, default=0, help="random seed of every word's search (default: %(default)s)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed of every word's search (default: %(default)s) [>= 0 and < 2**63]")
     p.add_argument("--out", type=path_arg, default=Path("show.json"), help="show file to write; the storyboard goes "
                    "beside it as <out>.png (default: %(default)s)")
     p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="folder of cached shape results (default: %(default)s)")

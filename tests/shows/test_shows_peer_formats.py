@@ -147,4 +147,10 @@ def test_export_refuses_a_bad_fps(show, tmp_path: Path, capsys) -> None:
     write_show(show, src)
     assert main(["export", str(src), "--to", "skybrush-csv", "--out", str(tmp_path / "o"), "--fps", "nan"]) == 2
     assert "--fps" in capsys.readouterr().err
+    # a sample every 10^9 s would hold the takeoff spot and the landing spot, not the show
+    assert main(["export", str(src), "--to", "skybrush-csv", "--out", str(tmp_path / "o"), "--fps", "1e-9"]) == 2
+    assert "--fps: must be >= 1" in capsys.readouterr().err
+    # the DSS layout is 20 Hz by its format: an --fps there would be silently ignored
+    assert main(["export", str(src), "--to", "dss", "--out", str(tmp_path / "o"), "--fps", "5"]) == 2
+    assert capsys.readouterr().err.strip() == "clipswarm export: --fps: applies to --to skybrush-csv only (not dss)"
     assert not (tmp_path / "o").exists()
