@@ -24,6 +24,11 @@ from scipy.spatial import Delaunay, QhullError
 ORDERED = -1.0
 
 
+#: Orientations (cross products, unit square²) this small count as zero: the end points of the edges
+#: lie on one line (evenly spaced robots along a straight side, up to rounding)
+COLLINEAR_EPS = 1e-12
+
+
 def is_simple_ring(ring: np.ndarray) -> bool:
     """Whether the closed polygon (K, 2) through ``ring`` in order has an area and never crosses or
     touches itself (no two non-adjacent edges meet)."""
@@ -41,9 +46,14 @@ def is_simple_ring(ring: np.ndarray) -> bool:
     o1 = cross(d[:, None], a[None] - a[:, None])
     o2 = cross(d[:, None], b[None] - a[:, None])
     straddle = (o1 * o2 <= 0) & (o1.T * o2.T <= 0)
+    # two edges on one line straddle each other by the signs alone: they meet only where they overlap
+    near = np.maximum(np.abs(o1), np.abs(o2)) <= COLLINEAR_EPS
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    overlap = ((np.maximum(lo[:, None], lo[None]) <= np.minimum(hi[:, None], hi[None])).all(axis=-1))
+    meet = straddle & (~(near & near.T) | overlap)
     i, j = np.triu_indices(k, 2)
     far = (j - i) != k - 1  # first and last edge share a vertex
-    return not bool(straddle[i[far], j[far]].any())
+    return not bool(meet[i[far], j[far]].any())
 
 
 def ordered_ring(points: np.ndarray) -> np.ndarray | None:
@@ -556,10 +566,18 @@ def _simple_rings_chunk(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # is_simple_ring's orientations, every edge e against every point f: (B, K, K); edge f's end points
     # are points f and f + 1, so o * roll(o) <= 0 is its o1 * o2 <= 0 (the same products, to the bit)
     o = dx[:, :, None] * (ay[:, None, :] - ay[:, :, None]) - dy[:, :, None] * (ax[:, None, :] - ax[:, :, None])
-    straddle = (o * np.roll(o, -1, axis=2)) <= 0
+    o_next = np.roll(o, -1, axis=2)
+    straddle = (o * o_next) <= 0
+    near = np.maximum(np.abs(o), np.abs(o_next)) <= COLLINEAR_EPS  # as is_simple_ring: collinear edges
+    del o, o_next
+    cx, cy = np.ascontiguousarray(c[..., 0]), np.ascontiguousarray(c[..., 1])
+    lx, hx, ly, hy = np.minimum(ax, cx), np.maximum(ax, cx), np.minimum(ay, cy), np.maximum(ay, cy)
+    overlap = ((np.maximum(lx[:, :, None], lx[:, None]) <= np.minimum(hx[:, :, None], hx[:, None]))
+               & (np.maximum(ly[:, :, None], ly[:, None]) <= np.minimum(hy[:, :, None], hy[:, None])))
+    meet = straddle & straddle.transpose(0, 2, 1) & (~(near & near.transpose(0, 2, 1)) | overlap)
     i, j = np.triu_indices(k, 2)
     far = (j - i) != k - 1  # first and last edge share a vertex
-    crossing = (straddle & straddle.transpose(0, 2, 1))[:, i[far], j[far]].any(axis=1)
+    crossing = meet[:, i[far], j[far]].any(axis=1)
     simple = ~crossing & (np.abs(area) >= 1e-9)
     for n in np.flatnonzero(np.abs(np.abs(area) - 1e-9) < 1e-12):  # exact test where the band is in doubt
         simple[n] = is_simple_ring(points[n])

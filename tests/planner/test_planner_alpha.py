@@ -86,3 +86,25 @@ def test_the_crossing_test_in_chunks_is_the_whole_batch_at_once(monkeypatch) -> 
     assert np.array_equal(chunked, whole) and 300 < whole.sum() < 700
     assert np.array_equal(area, alpha._simple_rings_chunk(rings)[1])
     assert [alpha.is_simple_ring(r) for r in rings[:40]] == chunked[:40].tolist()
+
+
+def test_robots_along_a_straight_side_do_not_make_a_ring_cross_itself() -> None:
+    from shapely.geometry import LinearRing
+
+    from planner.alpha import is_simple_ring, simple_rings
+    from planner.contour import resample_closed
+
+    square = np.array([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]])
+    ring = resample_closed(square, 30, start=0)  # 7 or 8 robots on each side, in a line up to rounding
+    assert is_simple_ring(ring) and simple_rings(ring[None])[0]  # the old test called this crossing
+    folded = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, 1.0]])  # folds back along its own side
+    touching = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.5, 0.0], [0.0, 1.0]])  # a vertex on an edge
+    for bad in (folded, touching):
+        assert not is_simple_ring(bad) and not simple_rings(bad[None])[0]
+    rng = np.random.default_rng(11)
+    rings = np.concatenate([rng.uniform(size=(200, 9, 2)), np.round(rng.uniform(size=(200, 9, 2)) * 3) / 3])
+    ours = simple_rings(rings)  # on a 3 x 3 grid many edges are collinear, overlapping or not
+    assert ours.tolist() == [is_simple_ring(r) for r in rings]
+    geos = [LinearRing(r).is_simple for r in rings]
+    agree = np.mean(np.asarray(geos) == ours)
+    assert agree > 0.97, agree  # GEOS, shapely's engine; it counts rings with no area as simple, ours does not
