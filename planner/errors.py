@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 
+def first_line(exc: BaseException, limit: int = 300) -> str:
+    """The first line of an exception's message, at most ``limit`` characters (torch's and json's
+    messages run to many lines); the exception's type when it has no message."""
+    text = str(exc).strip()
+    return (text.splitlines()[0][:limit] if text else "") or type(exc).__name__
+
+
 class PlannerError(Exception):
     """Base class of every planner error."""
 

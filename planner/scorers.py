@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from planner import embedded
-from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable
+from planner.errors import ScorerError, UnknownScorer, WeightsUnavailable, first_line
 
 ScorerFactory = Callable[[str], "Scorer"]
 #: weight_files(rest_of_spec) -> the files whose content defines the scorer's weights.
@@ -312,36 +312,25 @@ def fold_batch_norms(tower: Any) -> Any:
         return tower
 
 
-def _first_line(exc: BaseException) -> str:
-    """The first line of an exception's message (torch's load errors run to many lines), at most 300
-    characters; the exception's type when it has no message."""
-    text = str(exc).strip()
-    return (text.splitlines()[0][:300] if text else "") or type(exc).__name__
-
-
 def scorer_from_open_clip(spec_id: str, model_name: str, pretrained: str | None) -> Scorer:
     """Build a :class:`Scorer` through ``open_clip.create_model_and_transforms`` (the one loading path)."""
     from planner.torchcompat import import_open_clip
 
     open_clip = import_open_clip()
-    if pretrained is not None and not Path(pretrained).exists():
-        _check_weights_reachable(open_clip, model_name, pretrained)
     local = pretrained is not None and Path(pretrained).exists()
+    if pretrained is not None and not local:
+        _check_weights_reachable(open_clip, model_name, pretrained)
     where = f" from {pretrained}" if local else ""
     try:
         model, _, preprocess = open_clip.create_model_and_transforms(model_name, pretrained=pretrained)
-    except RuntimeError as exc:
-        if pretrained is not None and not local and _network_failure(exc):
-            raise WeightsUnavailable(_weights_hint(model_name, pretrained)) from exc
-        raise ScorerError(f"cannot build open_clip model {model_name!r}{where}: {_first_line(exc)}") from exc
     except pickle.UnpicklingError as exc:  # torch.load's weights-only reader: not a checkpoint of tensors
         raise ScorerError(f"cannot build open_clip model {model_name!r}{where}: not a checkpoint that torch "
                           "can load as weights only (a corrupt or foreign file)") from exc
-    except (ValueError, OSError, KeyError, TypeError, EOFError) as exc:
-        # a corrupt checkpoint file, a local model config missing its fields
+    except (RuntimeError, ValueError, OSError, KeyError, TypeError, EOFError) as exc:
+        # a failed download of a hub tag; else a corrupt checkpoint, a local model config missing its fields
         if pretrained is not None and not local and type(exc) is not FileNotFoundError and _network_failure(exc):
             raise WeightsUnavailable(_weights_hint(model_name, pretrained)) from exc
-        raise ScorerError(f"cannot build open_clip model {model_name!r}{where}: {_first_line(exc)}") from exc
+        raise ScorerError(f"cannot build open_clip model {model_name!r}{where}: {first_line(exc)}") from exc
     model.eval()
     mean, std = _normalisation(preprocess)
     size = model.visual.image_size

@@ -64,7 +64,7 @@ def _cached(path: Path):  # -> planner.shape.ShapeResult | None
     """The shape cached at ``path``, or None when there is none. An entry that cannot be read (truncated,
     not JSON, a field missing) is a miss: one warning naming it, and the word is searched again and the
     entry rewritten."""
-    from planner.errors import PlannerError
+    from planner.errors import PlannerError, first_line
     from planner.shape import ShapeResult
 
     if not path.exists():
@@ -72,8 +72,7 @@ def _cached(path: Path):  # -> planner.shape.ShapeResult | None
     try:
         return ShapeResult.from_json(json.loads(path.read_text(encoding="utf-8")))
     except (OSError, ValueError, PlannerError) as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
-        problem = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
-        print(f"clipswarm plan: warning: cache entry {path} cannot be read ({problem}); searching again",
+        print(f"clipswarm plan: warning: cache entry {path} cannot be read ({first_line(exc, 200)}); searching again",
               file=sys.stderr)
         return None
 
