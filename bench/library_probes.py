@@ -93,11 +93,7 @@ RULES: dict[str, Callable[[Row], tuple]] = {
 def closest_word_scores(judge: SilhouetteJudge, ring: np.ndarray, exclude: list[int], k: int) -> np.ndarray:
     """Per judge word, the mean of its ``k`` best IoUs with ``ring`` (mirror images included; all of
     them for a word with fewer; 0 for one with none), its drawings at ``exclude`` left out."""
-    iou = np.zeros(len(judge._owner))
-    for mirror in (False, True):
-        m = normalised_mask(ring, judge.size_px, mirror).reshape(-1).astype(np.float64)
-        inter = judge._masks @ m
-        iou = np.maximum(iou, inter / np.maximum(judge._area + m.sum() - inter, 1.0))
+    iou = judge.reference_ious(ring)
     keep = np.ones(len(iou), dtype=bool)
     keep[exclude] = False
     owner, iou = judge._owner[keep], iou[keep]

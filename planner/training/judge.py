@@ -84,17 +84,24 @@ class SilhouetteJudge:
         """Index of ``word``'s first silhouette among the judge's (they follow in the order given)."""
         return int(np.flatnonzero(self._owner == self.words.index(word))[0])
 
-    def word_scores(self, ring: np.ndarray, exclude: int | Sequence[int] | None = None) -> np.ndarray:
-        """Best IoU per candidate word (aligned with :attr:`words`), mirror images included;
-        ``exclude`` leaves reference silhouettes out (by index, see :meth:`first_index`)."""
-        best = np.zeros(len(self.words))
+    def reference_ious(self, ring: np.ndarray) -> np.ndarray:
+        """IoU of ``ring`` with every reference silhouette (the better of it and its mirror image),
+        in the judge's order (see :meth:`first_index`)."""
+        best = np.zeros(len(self._owner))
         for mirror in (False, True):
             m = normalised_mask(ring, self.size_px, mirror).reshape(-1)
             inter = self._masks @ m.astype(np.float64)
-            iou = inter / np.maximum(self._area + m.sum() - inter, 1.0)
-            if exclude is not None:
-                iou[np.asarray(exclude, dtype=np.intp)] = 0.0
-            np.maximum.at(best, self._owner, iou)
+            best = np.maximum(best, inter / np.maximum(self._area + m.sum() - inter, 1.0))
+        return best
+
+    def word_scores(self, ring: np.ndarray, exclude: int | Sequence[int] | None = None) -> np.ndarray:
+        """Best IoU per candidate word (aligned with :attr:`words`), mirror images included;
+        ``exclude`` leaves reference silhouettes out (by index, see :meth:`first_index`)."""
+        iou = self.reference_ious(ring)
+        if exclude is not None:
+            iou[np.asarray(exclude, dtype=np.intp)] = 0.0
+        best = np.zeros(len(self.words))
+        np.maximum.at(best, self._owner, iou)
         return best
 
     def judge(self, ring: np.ndarray, word: str) -> Verdict:
